@@ -1,0 +1,121 @@
+"""The ``coupler`` command: run, validate, scenes, study, bench.
+
+A bad scene prints every problem with its key path and exits with status 2; no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _add_scene_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", help="a scene file, or the name of a shipped scene (see `coupler scenes`)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key by dotted path, e.g. numerics.t_end=0.01 (repeatable)")
+
+
+def cmd_validate(args) -> int:
+    from .scene import load_scene
+    scene = load_scene(args.scene, args.overrides)
+    s = scene.spheres
+    print(f"{scene.source}: OK — {scene.dimension}D, {s.count} spheres, {scene.walls.count} walls, "
+          f"t_end = {scene.numerics.t_end:g} s")
+    if args.plan:
+        print(scene.plan.describe())
+    return 0
+
+
+def cmd_run(args) -> int:
+    from .runner import run_scene
+    from .scene import load_scene
+    scene = load_scene(args.scene, args.overrides)
+    progress = False if args.no_progress else None
+    result = run_scene(scene, out_dir=args.out, backend_name=args.dem, progress=progress)
+    st = result.step
+    print(f"{scene.name}: {result.steps} steps of {st.dt:.4g} s ({st.source}; shortest contact {st.t_contact:.4g} s "
+          f"= {st.steps_per_contact:.0f} steps at {st.v_close:.3g} m/s) in {result.wall_seconds:.2f} s wall")
+    if result.output is not None:
+        print(f"output: {result.output} (+ {result.output.with_suffix('.xdmf').name} for ParaView)")
+    return 0
+
+
+def cmd_scenes(args) -> int:
+    from .scene import builtin_scenes, load_scene
+    for name in builtin_scenes():
+        try:
+            desc = load_scene(name).description
+        except Exception as exc:  # a shipped scene that fails validation is a bug: show it
+            desc = f"INVALID: {exc}"
+        print(f"{name:<20} {desc}")
+    return 0
+
+
+def cmd_study(args) -> int:
+    if args.study == "collision":
+        from .studies.collision import main as study_main
+        return study_main(out=Path(args.out), quick=args.quick)
+    raise SystemExit(f"unknown study {args.study!r}")
+
+
+def cmd_bench(args) -> int:
+    if args.what == "dem":
+        from .bench.dem import main as bench_main
+        return bench_main(sizes=args.sizes, steps=args.steps, json_path=args.json)
+    raise SystemExit(f"unknown benchmark {args.what!r}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .dem import available_backends
+    parser = argparse.ArgumentParser(prog="coupler", description="Coupled SPH-DEM simulator")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="validate and run a scene")
+    _add_scene_args(p)
+    p.add_argument("--out", default=None, help="output directory (default: the scene's output.directory)")
+    p.add_argument("--dem", choices=available_backends(), default=None, help="DEM backend (default: the scene's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("validate", help="check a scene and report every problem")
+    _add_scene_args(p)
+    p.add_argument("--plan", action="store_true", help="print the effects the step will run")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("scenes", help="list the shipped scenes")
+    p.set_defaults(func=cmd_scenes)
+
+    p = sub.add_parser("study", help="accuracy-cost studies")
+    p.add_argument("study", choices=["collision"])
+    p.add_argument("--out", default="out/study", help="directory for the table (CSV, JSON) and plots (PNG)")
+    p.add_argument("--quick", action="store_true", help="fewer moduli and steps (a smoke run)")
+    p.set_defaults(func=cmd_study)
+
+    p = sub.add_parser("bench", help="benchmarks (print a table, optionally write JSON)")
+    p.add_argument("what", choices=["dem"])
+    p.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000], help="sphere counts")
+    p.add_argument("--steps", type=int, default=2000, help="timed steps per size")
+    p.add_argument("--json", default=None, help="write the results to this JSON file")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .dem.timestep import UnresolvedContactError
+    from .scene import SceneError
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except SceneError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    except UnresolvedContactError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

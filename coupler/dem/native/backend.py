@@ -1,0 +1,138 @@
+"""The in-house DEM backend (Numba): the cross-check of LIGGGHTS and the fallback without it."""
+from __future__ import annotations
+
+import numpy as np
+
+from ...scene import Scene
+from ..backend import ContactStats, DEMBackend, SphereState
+from ..properties import inertia_factor, law_code, pair_table, sphere_mass, wall_material_index
+from . import kernels as K
+
+SCHEMES = {"verlet": 0, "predictor_corrector": 1}
+
+
+class NativeDEM(DEMBackend):
+    """Numba DEM of a scene's spheres and walls, running only the scene's DEM effects."""
+
+    name = "native"
+
+    def __init__(self, scene: Scene):
+        s = scene.spheres
+        n = s.count
+        dim = scene.dimension
+        plan = scene.plan
+        density = np.array([scene.materials[m].density for m in s.material], dtype=float).reshape(n)
+        self.scene = scene
+        self.dim = dim
+        self.x = np.ascontiguousarray(s.position, dtype=float).copy()
+        self.v = np.ascontiguousarray(s.velocity, dtype=float).copy()
+        self.w = np.ascontiguousarray(s.omega, dtype=float).copy()
+        self.radius = s.radius.astype(float).copy()
+        self.mass = sphere_mass(self.radius, density, dim)
+        self.inertia = inertia_factor(dim, scene.dem.inertia_2d) * self.mass * self.radius ** 2
+        self.inv_mass = np.where(s.fixed, 0.0, 1.0 / self.mass)
+        self.inv_inertia = np.where(s.fixed, 0.0, 1.0 / self.inertia)
+        self.v[s.fixed] = 0.0
+        self.w[s.fixed] = 0.0
+        if dim == 2:
+            self.w[:, :2] = 0.0
+        self.mat = s.material.astype(np.int64).copy()
+        self.props = pair_table(scene)
+        self.flags = np.zeros(K.N_FLAGS, dtype=np.int64)
+        self.flags[K.F_LAW] = law_code(scene)
+        self.flags[K.F_DAMP] = plan.has("damping")
+        self.flags[K.F_TANG] = plan.has("tangential_friction")
+        self.flags[K.F_WALLS] = plan.has("walls")
+        self.flags[K.F_ROT] = plan.has("rotation")
+        self.flags[K.F_CLAMP] = scene.dem.clamp_normal_force
+        self.flags[K.F_DIM] = dim
+        self.flags[K.F_GRAV] = plan.has("gravity")
+        self.scheme = SCHEMES[scene.dem.integrator]
+        self.gravity = scene.gravity.astype(float).copy()
+        self.wall_p = np.ascontiguousarray(scene.walls.point, dtype=float).reshape(-1, 3)
+        self.wall_n = np.ascontiguousarray(scene.walls.normal, dtype=float).reshape(-1, 3)
+        self.wall_m = wall_material_index(scene)
+        nw = self.wall_p.shape[0]
+        self.skin = scene.dem.skin if scene.dem.skin is not None else 0.3 * float(self.radius.mean() if n else 1.0)
+        self.f_ext = np.zeros((n, 3))
+        self.t_ext = np.zeros((n, 3))
+        self.fc = np.zeros((n, 3))
+        self.tc = np.zeros((n, 3))
+        self.hist = [(np.full((n, K.MAXC), -1, dtype=np.int64), np.zeros((n, K.MAXC, 3))) for _ in range(3)]
+        self.whist = [np.zeros((n, nw, 3)) for _ in range(3)]
+        self.stats_i = np.zeros(K.N_STATS_I, dtype=np.int64)
+        self.stats_f = np.zeros(K.N_STATS_F)
+        self._time = 0.0
+        self.nbr_start, self.nbr_idx = K.build_neighbours(self.x, self.radius, self.skin, dim)
+        self.x_ref = self.x.copy()
+        # contact forces of the initial state (history untouched: written to a scratch table)
+        (aj, axi), (bj, bxi) = self.hist[0], self.hist[1]
+        K.contact_forces(self.x, self.v, self.w, self.radius, self.inv_mass, self.mat, self.nbr_start, self.nbr_idx,
+                         self.wall_p, self.wall_n, self.wall_m, self.props, self.flags, aj, axi, aj, axi, bj, bxi,
+                         self.whist[0], self.whist[0], self.whist[1], 0.0, 0.0, 0.0, self.fc, self.tc,
+                         self.stats_i, self.stats_f)
+
+    @property
+    def count(self) -> int:
+        return int(self.radius.shape[0])
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    def set_external(self, force: np.ndarray, torque: np.ndarray | None = None) -> None:
+        self.f_ext[:, :] = force
+        self.t_ext[:, :] = 0.0 if torque is None else torque
+
+    def advance(self, span: float, substeps: int) -> None:
+        if substeps <= 0 or not span > 0.0:
+            raise ValueError(f"advance needs span > 0 and substeps > 0 (got {span}, {substeps})")
+        dt = span / substeps
+        (aj, axi), (bj, bxi), (cj, cxi) = self.hist
+        wa, wb, wc = self.whist
+        self.nbr_start, self.nbr_idx = K.advance(
+            self.scheme, int(substeps), float(dt), self.x, self.v, self.w, self.fc, self.tc, self.f_ext, self.t_ext,
+            self.gravity, self.mass, self.inv_mass, self.inv_inertia, self.radius, self.mat, self.props, self.flags,
+            self.wall_p, self.wall_n, self.wall_m, self.nbr_start, self.nbr_idx, self.x_ref, self.skin,
+            aj, axi, bj, bxi, cj, cxi, wa, wb, wc, self.stats_i, self.stats_f)
+        self._time += span
+        if self.stats_i[K.S_OVERFLOW]:
+            raise RuntimeError(f"a sphere has more than {K.MAXC} contacts: the pack is far denser than "
+                               "physical; check overlaps or the contact stiffness")
+        if not np.isfinite(self.x).all() or not np.isfinite(self.v).all():
+            bad = int(np.where(~np.isfinite(self.x).all(axis=1) | ~np.isfinite(self.v).all(axis=1))[0][0])
+            raise FloatingPointError(f"sphere id {bad + 1} has a non-finite position or velocity at t = {self._time:g} s")
+
+    def total_force(self) -> np.ndarray:
+        """Contact + external + gravity force (N) at the last evaluation, (N, 3)."""
+        f = self.fc + self.f_ext
+        if self.flags[K.F_GRAV]:
+            f = f + self.mass[:, None] * self.gravity[None, :] * (self.inv_mass > 0)[:, None]
+        return f
+
+    def state(self) -> SphereState:
+        return SphereState(time=self._time, ids=np.arange(1, self.count + 1), position=self.x.copy(),
+                           velocity=self.v.copy(), omega=self.w.copy(), force=self.total_force(),
+                           radius=self.radius.copy(), mass=self.mass.copy())
+
+    def contact_stats(self) -> ContactStats:
+        f = self.stats_f
+        return ContactStats(n_pairs=int(f[K.T_NPAIR]), n_walls=int(f[K.T_NWALL]), max_overlap_ratio=float(f[K.T_MAXOV]),
+                            max_closing_speed=float(f[K.T_MAXVC]), elastic_energy=float(f[K.T_ENERGY]))
+
+    def reset_extremes(self) -> None:
+        self.stats_f[K.T_MAXOV] = 0.0
+        self.stats_f[K.T_MAXVC] = 0.0
+
+    def counters(self) -> dict[str, int]:
+        s = self.stats_i
+        return {"force_evaluations": int(s[K.S_EVALS]), "steps": int(s[K.S_STEPS]),
+                "hertz": int(s[K.S_HERTZ]), "linear": int(s[K.S_LINEAR]), "damping": int(s[K.S_DAMP]),
+                "tangential_friction": int(s[K.S_TANG]), "walls": int(s[K.S_WALL]), "gravity": int(s[K.S_GRAV]),
+                "rotation": int(s[K.S_ROT]), "neighbour_rebuilds": int(s[K.S_REBUILD])}
+
+    def kinetic_energy(self) -> float:
+        """Translational plus rotational kinetic energy (J) of the free spheres."""
+        free = self.inv_mass > 0
+        return float(0.5 * np.sum(self.mass[free] * np.sum(self.v[free] ** 2, axis=1))
+                     + 0.5 * np.sum(self.inertia[free] * np.sum(self.w[free] ** 2, axis=1)))

@@ -1,0 +1,527 @@
+"""Numba kernels of the in-house DEM: neighbour list, contact forces, two integrators.
+
+Everything is flat float64/int64 arrays plus small parameter arrays, so each kernel has
+one specialisation and is cached on disk. Vectors have three components; 2D scenes keep
+z = 0 and spin about z only (``flags[F_DIM] == 2`` zeroes the out-of-plane parts).
+
+Contact of spheres i and j (SPEC section 2): ``e = (x_i - x_j)/|x_i - x_j|``,
+``delta = r_i + r_j - |x_i - x_j|``, closing speed ``ddelta = -(v_i - v_j).e``;
+force on i ``F = (F_n(delta) + d_v ddelta) e + F_t``, on j ``-F``.
+
+Slots, chosen by ``flags`` (the effects of the scene; an unset slot's code never runs,
+which ``stats_i`` counters prove in the tests):
+
+- normal law: Hertz ``F_n = 4/3 E* sqrt(R*) delta^1.5`` or linear ``F_n = c delta``;
+- damping: ``d_v = coef sqrt(S_n m*)``, ``S_n`` = 2 E* sqrt(R* delta) (Hertz) or c
+  (linear); ``coef`` from :mod:`coupler.dem.restitution`;
+- clamp **[choice]**: total normal force >= 0 (no pull while separating);
+- tangential friction: a spring on the accumulated tangential displacement xi
+  (``k_t = 8 G* sqrt(R* delta)`` Hertz, Mindlin; ``k_t = 2/7 c`` linear), damped like the
+  normal direction, limited by Coulomb ``|F_t| <= mu F_n``; xi is kept per contact, turned
+  into the current tangent plane each step (magnitude kept) and capped at ``mu F_n / k_t``.
+- walls: the same law with the wall as a sphere of infinite radius and mass
+  (``R* = r_i``, ``m* = m_i``, SPEC [choice]).
+
+Contact history: a contact (i, j), i < j, lives in row i of (hist_j, hist_xi), up to
+``MAXC`` contacts a sphere; sphere-wall history in (N, W, 3) arrays. Each evaluation reads
+the history of the step's start ("base") and, for the force, a "read" table, and writes a
+fresh "out" table that holds exactly the current contacts.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..._numba import jit
+
+MAXC = 24  # contacts stored per sphere (i < j); more sets stats_i[S_OVERFLOW]
+
+# flags
+F_LAW, F_DAMP, F_TANG, F_WALLS, F_ROT, F_CLAMP, F_DIM, F_GRAV = range(8)
+N_FLAGS = 8
+LAW_NONE, LAW_HERTZ, LAW_LINEAR = 0, 1, 2
+# pair property columns
+P_ESTAR, P_GSTAR, P_DAMP, P_MU, P_C = range(5)
+N_PROPS = 5
+# integer statistics (counters since the backend was made)
+(S_EVALS, S_PAIR, S_HERTZ, S_LINEAR, S_DAMP, S_TANG, S_WALL, S_GRAV, S_ROT, S_REBUILD,
+ S_OVERFLOW, S_STEPS) = range(12)
+N_STATS_I = 12
+# float statistics: max overlap / R* and max closing speed since reset; energy and counts
+# of the last evaluation
+T_MAXOV, T_MAXVC, T_ENERGY, T_NPAIR, T_NWALL = range(5)
+N_STATS_F = 5
+
+
+@jit
+def build_neighbours(x, radius, skin, dim):
+    """Half neighbour list (CSR): for each i, the j > i with |x_i - x_j| < r_i + r_j + skin.
+
+    Cell list with cells of 2 r_max + skin over the spheres' bounding box (cells are grown
+    when the box is sparse, so memory stays O(N)). Returns (start (N+1,), idx (P,))."""
+    n = x.shape[0]
+    start = np.zeros(n + 1, dtype=np.int64)
+    if n == 0:
+        return start, np.zeros(0, dtype=np.int64)
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for k in range(3):
+        lo[k] = x[0, k]
+        hi[k] = x[0, k]
+    for i in range(n):
+        for k in range(3):
+            if x[i, k] < lo[k]:
+                lo[k] = x[i, k]
+            if x[i, k] > hi[k]:
+                hi[k] = x[i, k]
+    cs = 2.0 * radius.max() + skin
+    nc = np.ones(3, dtype=np.int64)
+    ndim = 3 if dim == 3 else 2
+    while True:
+        total = 1
+        for k in range(ndim):
+            nc[k] = int((hi[k] - lo[k]) / cs) + 1
+            total *= nc[k]
+        if total <= 4 * n + 64:
+            break
+        cs *= 1.26
+    cell = np.empty(n, dtype=np.int64)
+    cc = np.empty((n, 3), dtype=np.int64)
+    ccount = np.zeros(total + 1, dtype=np.int64)
+    for i in range(n):
+        for k in range(3):
+            cc[i, k] = min(int((x[i, k] - lo[k]) / cs), nc[k] - 1) if k < ndim else 0
+        c = (cc[i, 2] * nc[1] + cc[i, 1]) * nc[0] + cc[i, 0]
+        cell[i] = c
+        ccount[c + 1] += 1
+    for c in range(total):
+        ccount[c + 1] += ccount[c]
+    order = np.empty(n, dtype=np.int64)
+    fill = ccount[:-1].copy()
+    for i in range(n):
+        order[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+    zr = 1 if ndim == 3 else 0
+    idx = np.empty(0, dtype=np.int64)
+    for sweep in range(2):
+        if sweep == 1:
+            for i in range(n):
+                start[i + 1] += start[i]
+            idx = np.empty(start[n], dtype=np.int64)
+        for i in range(n):
+            m = 0
+            for dz in range(-zr, zr + 1):
+                cz = cc[i, 2] + dz
+                if cz < 0 or cz >= nc[2]:
+                    continue
+                for dy in range(-1, 2):
+                    cy = cc[i, 1] + dy
+                    if cy < 0 or cy >= nc[1]:
+                        continue
+                    for dx in range(-1, 2):
+                        cx = cc[i, 0] + dx
+                        if cx < 0 or cx >= nc[0]:
+                            continue
+                        c = (cz * nc[1] + cy) * nc[0] + cx
+                        for q in range(ccount[c], ccount[c + 1]):
+                            j = order[q]
+                            if j <= i:
+                                continue
+                            rc = radius[i] + radius[j] + skin
+                            d2 = ((x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2
+                                  + (x[i, 2] - x[j, 2]) ** 2)
+                            if d2 < rc * rc:
+                                if sweep == 1:
+                                    idx[start[i] + m] = j
+                                m += 1
+            if sweep == 0:
+                start[i + 1] = m
+    return start, idx
+
+
+@jit
+def _normal_law(law, E_star, c, delta, R_star):
+    """(F_n (N), S_n (N/m), elastic energy (J)) of the normal law at overlap delta."""
+    if law == LAW_HERTZ:
+        a = math.sqrt(R_star * delta)
+        return 4.0 / 3.0 * E_star * a * delta, 2.0 * E_star * a, 8.0 / 15.0 * E_star * a * delta * delta
+    return c * delta, c, 0.5 * c * delta * delta
+
+
+@jit
+def _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt, cap, a_force, a_out, dt):
+    """Tangential force and the displacement to store (see module doc)."""
+    # turn both histories into the current tangent plane, keeping their length
+    out = np.empty(6)
+    for k in range(2):
+        if k == 0:
+            px, py, pz = rx, ry, rz
+        else:
+            px, py, pz = bx, by, bz
+        mag2 = px * px + py * py + pz * pz
+        pn = px * ex + py * ey + pz * ez
+        px -= pn * ex
+        py -= pn * ey
+        pz -= pn * ez
+        t2 = px * px + py * py + pz * pz
+        if t2 > 0.0:
+            s = math.sqrt(mag2 / t2)
+            px *= s
+            py *= s
+            pz *= s
+        if k == 0:
+            rx, ry, rz = px, py, pz
+        else:
+            bx, by, bz = px, py, pz
+    fx = -kt * (rx + a_force * dt * vtx) - gt * vtx
+    fy = -kt * (ry + a_force * dt * vty) - gt * vty
+    fz = -kt * (rz + a_force * dt * vtz) - gt * vtz
+    fm = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if fm > cap:
+        s = cap / fm if fm > 0.0 else 0.0
+        fx *= s
+        fy *= s
+        fz *= s
+    ox = bx + a_out * dt * vtx
+    oy = by + a_out * dt * vty
+    oz = bz + a_out * dt * vtz
+    om = kt * math.sqrt(ox * ox + oy * oy + oz * oz)
+    if om > cap:
+        s = cap / om if om > 0.0 else 0.0
+        ox *= s
+        oy *= s
+        oz *= s
+    out[0], out[1], out[2], out[3], out[4], out[5] = fx, fy, fz, ox, oy, oz
+    return out
+
+
+@jit
+def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
+                   h_read_j, h_read_xi, h_base_j, h_base_xi, h_out_j, h_out_xi, wh_read, wh_base, wh_out,
+                   a_force, a_out, dt, f, tq, stats_i, stats_f):
+    """Contact forces and torques of all sphere-sphere and sphere-wall contacts into f, tq.
+
+    a_force, a_out: the tangential displacement used for the force is
+    ``read + a_force dt v_t`` and the one stored is ``base + a_out dt v_t`` (velocity
+    Verlet: 1, 1; predictor-corrector: 0, 1/2 at the step's start and 0, 1 at the midpoint)."""
+    n = x.shape[0]
+    law = flags[F_LAW]
+    damp = flags[F_DAMP] != 0
+    tang = flags[F_TANG] != 0
+    clamp = flags[F_CLAMP] != 0
+    f[:, :] = 0.0
+    tq[:, :] = 0.0
+    if tang:
+        h_out_j[:, :] = -1
+    energy = 0.0
+    npair = 0
+    nwall = 0
+    stats_i[S_EVALS] += 1
+    if law == LAW_NONE:
+        stats_f[T_ENERGY] = 0.0
+        stats_f[T_NPAIR] = 0.0
+        stats_f[T_NWALL] = 0.0
+        return
+    maxov = stats_f[T_MAXOV]
+    maxvc = stats_f[T_MAXVC]
+    for i in range(n):
+        nout = 0
+        for p in range(nbr_start[i], nbr_start[i + 1]):
+            j = nbr_idx[p]
+            if inv_mass[i] == 0.0 and inv_mass[j] == 0.0:
+                continue
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            rsum = radius[i] + radius[j]
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 >= rsum * rsum:
+                continue
+            d = math.sqrt(d2)
+            if d > 0.0:
+                ex, ey, ez = dx / d, dy / d, dz / d
+            else:
+                ex, ey, ez = 1.0, 0.0, 0.0
+            delta = rsum - d
+            R_star = radius[i] * radius[j] / rsum
+            m_star = 1.0 / (inv_mass[i] + inv_mass[j])
+            vrx = v[i, 0] - v[j, 0]
+            vry = v[i, 1] - v[j, 1]
+            vrz = v[i, 2] - v[j, 2]
+            ddelta = -(vrx * ex + vry * ey + vrz * ez)
+            a = mat[i]
+            b = mat[j]
+            fn, sn, en = _normal_law(law, props[a, b, P_ESTAR], props[a, b, P_C], delta, R_star)
+            energy += en
+            if law == LAW_HERTZ:
+                stats_i[S_HERTZ] += 1
+            else:
+                stats_i[S_LINEAR] += 1
+            if damp:
+                fn += props[a, b, P_DAMP] * math.sqrt(sn * m_star) * ddelta
+                stats_i[S_DAMP] += 1
+            if clamp and fn < 0.0:
+                fn = 0.0
+            fx, fy, fz = fn * ex, fn * ey, fn * ez
+            if delta / R_star > maxov:
+                maxov = delta / R_star
+            if ddelta > maxvc:
+                maxvc = ddelta
+            npair += 1
+            if tang:
+                stats_i[S_TANG] += 1
+                # relative velocity of the contact point: v_i - v_j - (r_i w_i + r_j w_j) x e
+                sx = radius[i] * w[i, 0] + radius[j] * w[j, 0]
+                sy = radius[i] * w[i, 1] + radius[j] * w[j, 1]
+                sz = radius[i] * w[i, 2] + radius[j] * w[j, 2]
+                cx = vrx - (sy * ez - sz * ey)
+                cy = vry - (sz * ex - sx * ez)
+                cz = vrz - (sx * ey - sy * ex)
+                cn = cx * ex + cy * ey + cz * ez
+                vtx, vty, vtz = cx - cn * ex, cy - cn * ey, cz - cn * ez
+                if law == LAW_HERTZ:
+                    kt = 8.0 * props[a, b, P_GSTAR] * math.sqrt(R_star * delta)
+                else:
+                    kt = 2.0 / 7.0 * props[a, b, P_C]
+                gt = props[a, b, P_DAMP] * math.sqrt(kt * m_star) if damp else 0.0
+                rx = ry = rz = 0.0
+                for q in range(MAXC):
+                    if h_read_j[i, q] == j:
+                        rx, ry, rz = h_read_xi[i, q, 0], h_read_xi[i, q, 1], h_read_xi[i, q, 2]
+                        break
+                    if h_read_j[i, q] < 0:
+                        break
+                bx = by = bz = 0.0
+                for q in range(MAXC):
+                    if h_base_j[i, q] == j:
+                        bx, by, bz = h_base_xi[i, q, 0], h_base_xi[i, q, 1], h_base_xi[i, q, 2]
+                        break
+                    if h_base_j[i, q] < 0:
+                        break
+                t = _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt,
+                                props[a, b, P_MU] * fn, a_force, a_out, dt)
+                if nout < MAXC:
+                    h_out_j[i, nout] = j
+                    h_out_xi[i, nout, 0], h_out_xi[i, nout, 1], h_out_xi[i, nout, 2] = t[3], t[4], t[5]
+                    nout += 1
+                else:
+                    stats_i[S_OVERFLOW] = 1
+                fx += t[0]
+                fy += t[1]
+                fz += t[2]
+                # torque on i: (-r_i e) x F_t; on j: (r_j e) x (-F_t)
+                tx = -(ey * t[2] - ez * t[1])
+                ty = -(ez * t[0] - ex * t[2])
+                tz = -(ex * t[1] - ey * t[0])
+                tq[i, 0] += radius[i] * tx
+                tq[i, 1] += radius[i] * ty
+                tq[i, 2] += radius[i] * tz
+                tq[j, 0] += radius[j] * tx
+                tq[j, 1] += radius[j] * ty
+                tq[j, 2] += radius[j] * tz
+            f[i, 0] += fx
+            f[i, 1] += fy
+            f[i, 2] += fz
+            f[j, 0] -= fx
+            f[j, 1] -= fy
+            f[j, 2] -= fz
+    if flags[F_WALLS] != 0:
+        nw = wall_p.shape[0]
+        for i in range(n):
+            if inv_mass[i] == 0.0:
+                continue
+            for k in range(nw):
+                ex, ey, ez = wall_n[k, 0], wall_n[k, 1], wall_n[k, 2]
+                dist = ((x[i, 0] - wall_p[k, 0]) * ex + (x[i, 1] - wall_p[k, 1]) * ey
+                        + (x[i, 2] - wall_p[k, 2]) * ez)
+                delta = radius[i] - dist
+                if tang:
+                    wh_out[i, k, 0] = 0.0
+                    wh_out[i, k, 1] = 0.0
+                    wh_out[i, k, 2] = 0.0
+                if delta <= 0.0:
+                    continue
+                stats_i[S_WALL] += 1
+                nwall += 1
+                R_star = radius[i]
+                m_star = 1.0 / inv_mass[i]
+                ddelta = -(v[i, 0] * ex + v[i, 1] * ey + v[i, 2] * ez)
+                a = mat[i]
+                b = wall_m[k]
+                fn, sn, en = _normal_law(law, props[a, b, P_ESTAR], props[a, b, P_C], delta, R_star)
+                energy += en
+                if damp:
+                    fn += props[a, b, P_DAMP] * math.sqrt(sn * m_star) * ddelta
+                    stats_i[S_DAMP] += 1
+                if clamp and fn < 0.0:
+                    fn = 0.0
+                if delta / R_star > maxov:
+                    maxov = delta / R_star
+                if ddelta > maxvc:
+                    maxvc = ddelta
+                fx, fy, fz = fn * ex, fn * ey, fn * ez
+                if tang:
+                    stats_i[S_TANG] += 1
+                    sx, sy, sz = radius[i] * w[i, 0], radius[i] * w[i, 1], radius[i] * w[i, 2]
+                    cx = v[i, 0] - (sy * ez - sz * ey)
+                    cy = v[i, 1] - (sz * ex - sx * ez)
+                    cz = v[i, 2] - (sx * ey - sy * ex)
+                    cn = cx * ex + cy * ey + cz * ez
+                    vtx, vty, vtz = cx - cn * ex, cy - cn * ey, cz - cn * ez
+                    if law == LAW_HERTZ:
+                        kt = 8.0 * props[a, b, P_GSTAR] * math.sqrt(R_star * delta)
+                    else:
+                        kt = 2.0 / 7.0 * props[a, b, P_C]
+                    gt = props[a, b, P_DAMP] * math.sqrt(kt * m_star) if damp else 0.0
+                    t = _tangential(ex, ey, ez, vtx, vty, vtz, wh_read[i, k, 0], wh_read[i, k, 1], wh_read[i, k, 2],
+                                    wh_base[i, k, 0], wh_base[i, k, 1], wh_base[i, k, 2], kt, gt,
+                                    props[a, b, P_MU] * fn, a_force, a_out, dt)
+                    wh_out[i, k, 0], wh_out[i, k, 1], wh_out[i, k, 2] = t[3], t[4], t[5]
+                    fx += t[0]
+                    fy += t[1]
+                    fz += t[2]
+                    tq[i, 0] += -radius[i] * (ey * t[2] - ez * t[1])
+                    tq[i, 1] += -radius[i] * (ez * t[0] - ex * t[2])
+                    tq[i, 2] += -radius[i] * (ex * t[1] - ey * t[0])
+                f[i, 0] += fx
+                f[i, 1] += fy
+                f[i, 2] += fz
+    stats_i[S_PAIR] += npair
+    stats_f[T_MAXOV] = maxov
+    stats_f[T_MAXVC] = maxvc
+    stats_f[T_ENERGY] = energy
+    stats_f[T_NPAIR] = npair
+    stats_f[T_NWALL] = nwall
+
+
+@jit
+def _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats_i):
+    """f = contact + external + m g (gravity effect only); 2D drops out-of-plane parts."""
+    n = f.shape[0]
+    use_grav = flags[F_GRAV] != 0
+    planar = flags[F_DIM] == 2
+    for i in range(n):
+        for k in range(3):
+            f[i, k] = fc[i, k] + f_ext[i, k]
+            tq[i, k] = tc[i, k] + t_ext[i, k]
+        if use_grav and inv_mass[i] > 0.0:
+            for k in range(3):
+                f[i, k] += mass[i] * grav[k]
+        if planar:
+            f[i, 2] = 0.0
+            tq[i, 0] = 0.0
+            tq[i, 1] = 0.0
+    if use_grav:
+        stats_i[S_GRAV] += 1
+
+
+@jit
+def _max_displacement2(x, x_ref):
+    m = 0.0
+    for i in range(x.shape[0]):
+        d = (x[i, 0] - x_ref[i, 0]) ** 2 + (x[i, 1] - x_ref[i, 1]) ** 2 + (x[i, 2] - x_ref[i, 2]) ** 2
+        if d > m:
+            m = d
+    return m
+
+
+@jit
+def advance(scheme, nsteps, dt, x, v, w, fc, tc, f_ext, t_ext, grav, mass, inv_mass, inv_inertia, radius, mat,
+            props, flags, wall_p, wall_n, wall_m, nbr_start, nbr_idx, x_ref, skin,
+            hA_j, hA_xi, hB_j, hB_xi, hC_j, hC_xi, whA, whB, whC, stats_i, stats_f):
+    """Advance ``nsteps`` steps of ``dt``; scheme 0 = velocity Verlet, 1 = predictor-corrector.
+
+    Velocity Verlet: half kick with the forces of the previous step (contact forces kept in
+    fc, tc; external and gravity as now), drift, forces, half kick.
+    Predictor-corrector (SPEC section 1, Monaghan 1989): ``y_h = y_n + dt/2 F(y_n)``,
+    ``y_{n+1} = y_n + dt F(y_h)`` for y in {x, v, omega} and the tangential displacement.
+    Returns the (possibly rebuilt) neighbour list; the history ends in the A arrays."""
+    n = x.shape[0]
+    rot = flags[F_ROT] != 0
+    f = np.empty((n, 3))
+    tq = np.empty((n, 3))
+    x0 = np.empty((n, 3))
+    v0 = np.empty((n, 3))
+    w0 = np.empty((n, 3))
+    half = 0.5 * dt
+    limit2 = (0.5 * skin) ** 2
+    cur_j, cur_xi, cur_w = hA_j, hA_xi, whA
+    tmp_j, tmp_xi, tmp_w = hB_j, hB_xi, whB
+    mid_j, mid_xi, mid_w = hC_j, hC_xi, whC
+    if scheme == 0:
+        _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats_i)
+        for s in range(nsteps):
+            for i in range(n):
+                for k in range(3):
+                    v[i, k] += half * f[i, k] * inv_mass[i]
+                    x[i, k] += dt * v[i, k]
+                if rot:
+                    for k in range(3):
+                        w[i, k] += half * tq[i, k] * inv_inertia[i]
+            if _max_displacement2(x, x_ref) > limit2:
+                nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
+                x_ref[:, :] = x
+                stats_i[S_REBUILD] += 1
+            contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
+                           cur_j, cur_xi, cur_j, cur_xi, tmp_j, tmp_xi, cur_w, cur_w, tmp_w,
+                           1.0, 1.0, dt, fc, tc, stats_i, stats_f)
+            cur_j, tmp_j = tmp_j, cur_j
+            cur_xi, tmp_xi = tmp_xi, cur_xi
+            cur_w, tmp_w = tmp_w, cur_w
+            _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats_i)
+            for i in range(n):
+                for k in range(3):
+                    v[i, k] += half * f[i, k] * inv_mass[i]
+                if rot:
+                    for k in range(3):
+                        w[i, k] += half * tq[i, k] * inv_inertia[i]
+            if rot:
+                stats_i[S_ROT] += 1
+            stats_i[S_STEPS] += 1
+    else:
+        for s in range(nsteps):
+            contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
+                           cur_j, cur_xi, cur_j, cur_xi, mid_j, mid_xi, cur_w, cur_w, mid_w,
+                           0.0, 0.5, dt, fc, tc, stats_i, stats_f)
+            _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats_i)
+            for i in range(n):
+                for k in range(3):
+                    x0[i, k] = x[i, k]
+                    v0[i, k] = v[i, k]
+                    w0[i, k] = w[i, k]
+                    x[i, k] += half * v0[i, k]
+                    v[i, k] += half * f[i, k] * inv_mass[i]
+                if rot:
+                    for k in range(3):
+                        w[i, k] += half * tq[i, k] * inv_inertia[i]
+            if _max_displacement2(x, x_ref) > limit2:
+                nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
+                x_ref[:, :] = x
+                stats_i[S_REBUILD] += 1
+            contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
+                           mid_j, mid_xi, cur_j, cur_xi, tmp_j, tmp_xi, mid_w, cur_w, tmp_w,
+                           0.0, 1.0, dt, fc, tc, stats_i, stats_f)
+            cur_j, tmp_j = tmp_j, cur_j
+            cur_xi, tmp_xi = tmp_xi, cur_xi
+            cur_w, tmp_w = tmp_w, cur_w
+            _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats_i)
+            for i in range(n):
+                for k in range(3):
+                    x[i, k] = x0[i, k] + dt * v[i, k]
+                    v[i, k] = v0[i, k] + dt * f[i, k] * inv_mass[i]
+                if rot:
+                    for k in range(3):
+                        w[i, k] = w0[i, k] + dt * tq[i, k] * inv_inertia[i]
+            if _max_displacement2(x, x_ref) > limit2:
+                nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
+                x_ref[:, :] = x
+                stats_i[S_REBUILD] += 1
+            if rot:
+                stats_i[S_ROT] += 1
+            stats_i[S_STEPS] += 1
+    if nsteps % 2 == 1:  # each step swaps cur and tmp once: an odd count ends in B
+        hA_j[:, :] = cur_j
+        hA_xi[:, :, :] = cur_xi
+        whA[:, :, :] = cur_w
+    return nbr_start, nbr_idx

@@ -1,0 +1,114 @@
+"""Run a scene: choose the step, drive the DEM backend, write output frames.
+
+The loop advances one output interval at a time (the backend runs the substeps inside its
+own compiled loop), writes a frame, and re-checks the step against the closing speeds met
+in contacts (:func:`coupler.dem.timestep.check_observed`).
+"""
+from __future__ import annotations
+
+import math
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from .dem import make_backend
+from .dem.backend import DEMBackend, SphereState
+from .dem.properties import wall_material_index
+from .dem.timestep import StepChoice, check_observed, choose_step
+from .output import SphereWriter
+from .scene import Scene
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a run did: output file (None if output was off), steps taken, the final step
+    choice, wall-clock seconds, and the final sphere state."""
+
+    output: Path | None
+    steps: int
+    step: StepChoice
+    wall_seconds: float
+    final: SphereState
+    messages: tuple[str, ...]
+
+
+def _toml_text(raw: dict) -> str:
+    """The scene as run, for the output file (a faithful dump of plain TOML values)."""
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{" + ", ".join(f'"{k}" = {value(x)}' for k, x in v.items()) + "}"
+        raise TypeError(type(v))
+    text = "\n".join(f'"{k}" = {value(v)}' for k, v in raw.items()) + "\n"
+    tomllib.loads(text)  # it must read back
+    return text
+
+
+def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str | None = None,
+              progress: bool | None = None, log=print) -> RunResult:
+    """Run ``scene`` to its end time; returns a :class:`RunResult`.
+
+    out_dir overrides ``output.directory``; backend_name overrides ``dem.backend``;
+    progress: True/False forces the progress bar on/off, None shows it on a terminal only."""
+    name = backend_name or scene.dem.backend
+    backend: DEMBackend = make_backend(name, scene)
+    wall_mat = wall_material_index(scene)
+    props = getattr(backend, "props")
+    choice = choose_step(scene, props, backend.mass, wall_mat)
+    messages = [choice.message] if choice.message else []
+    for m in messages:
+        log(m)
+    writer = None
+    path = None
+    if scene.output.enabled:
+        directory = Path(out_dir) if out_dir is not None else Path(scene.output.directory)
+        path = directory / f"{scene.output.name or scene.name}.h5"
+        attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": name, "dt": choice.dt,
+                 "source": scene.source, "effects": ",".join(scene.plan.effects)}
+        writer = SphereWriter(path, backend.state(), attrs, _toml_text(scene.raw))
+        writer.write(backend.state(), backend.contact_stats(), backend.kinetic_energy())
+    t_end = scene.numerics.t_end
+    interval = scene.output_interval
+    frames = max(1, math.ceil(t_end / interval - 1e-9))
+    steps = 0
+    start = time.perf_counter()
+    bar = tqdm(total=frames, unit="frame", disable=(None if progress is None else not progress),
+               desc=scene.name, leave=False)
+    try:
+        for k in range(frames):
+            span = min(interval, t_end - backend.time)
+            if span <= 0:
+                break
+            nsub = max(1, math.ceil(span / choice.dt - 1e-9))
+            backend.advance(span, nsub)
+            steps += nsub
+            if writer is not None:
+                writer.write(backend.state(), backend.contact_stats(), backend.kinetic_energy())
+            new = check_observed(choice, backend.contact_stats().max_closing_speed, scene, props, backend.mass,
+                                 wall_mat)
+            if new is not choice:
+                if new.message:
+                    messages.append(new.message)
+                    log(new.message)
+                choice = new
+            backend.reset_extremes()
+            bar.update(1)
+    finally:
+        bar.close()
+        if writer is not None:
+            writer.close()
+    wall = time.perf_counter() - start
+    final = backend.state()
+    backend.close()
+    return RunResult(output=path, steps=steps, step=choice, wall_seconds=wall, final=final,
+                     messages=tuple(messages))

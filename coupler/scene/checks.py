@@ -1,0 +1,85 @@
+"""Checks of a scene as a whole: what single-key validation cannot see.
+
+Each function returns (key path, reason) pairs; :func:`scene_problems` runs them all.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..effects import REGISTRY
+from .model import Scene
+from .packs import find_overlaps
+from .schema import SceneSpec
+
+
+def effect_inputs(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
+    """Every material in use gives the keys its effects need; walls exist where needed."""
+    problems = []
+    used = sorted({int(m) for m in scene.spheres.material if m >= 0} |
+                  {int(m) for m in scene.walls.material if m >= 0})
+    for name in scene.plan.effects:
+        eff = REGISTRY[name]
+        for key in eff.material_keys:
+            for m in used:
+                mat = scene.materials[m]
+                if getattr(mat, key) is None:
+                    problems.append((f"materials.{mat.name}.{key}", f"effect {name!r} needs {key} for every material in use"))
+        if eff.requires_walls and scene.walls.count == 0:
+            problems.append(("walls", f"effect {name!r} needs plane walls: add [[walls]] or set domain.walls = true"))
+    wall_users = [n for n in scene.plan.effects if REGISTRY[n].requires_walls]
+    if scene.walls.count > 0 and not wall_users:
+        problems.append(("walls", "walls are defined but no listed effect uses them (add \"walls\" to effects)"))
+    dem_effects = [n for n in scene.plan.dem if n not in ("gravity",)]
+    if dem_effects and scene.spheres.count == 0:
+        problems.append(("spheres", f"DEM effects {', '.join(dem_effects)} are listed but the scene has no spheres"))
+    return problems
+
+
+def spheres_in_domain(scene: Scene) -> list[tuple[str, str]]:
+    """Every sphere lies wholly inside the domain box."""
+    s, dim = scene.spheres, scene.dimension
+    problems = []
+    if s.count == 0:
+        return problems
+    lo_gap = s.position[:, :dim] - s.radius[:, None] - scene.lo[:dim]
+    hi_gap = scene.hi[:dim] - s.position[:, :dim] - s.radius[:, None]
+    tol = 1e-9 * float(s.radius.max())
+    bad = np.where((lo_gap < -tol).any(axis=1) | (hi_gap < -tol).any(axis=1))[0]
+    for i in bad[:10]:
+        problems.append((s.labels[i], f"sphere at {s.position[i, :dim].tolist()} with radius {s.radius[i]:g} "
+                                      f"is not inside the domain [{scene.lo[:dim].tolist()}, {scene.hi[:dim].tolist()}]"))
+    if len(bad) > 10:
+        problems.append(("spheres", f"... and {len(bad) - 10} more spheres outside the domain"))
+    return problems
+
+
+def initial_overlaps(scene: Scene, tolerance: float) -> list[tuple[str, str]]:
+    """No two spheres overlap by more than ``tolerance`` x the smaller radius at t = 0."""
+    s = scene.spheres
+    found = find_overlaps(s.position, s.radius, tolerance)
+    problems = [(s.labels[i], f"overlaps {s.labels[j]} by {o:.3g} m at t = 0 (tolerance {tolerance:g} x radius)")
+                for i, j, o in found[:10]]
+    if len(found) > 10:
+        problems.append(("spheres", f"... and {len(found) - 10} more overlapping pairs"))
+    return problems
+
+
+def numerics_consistent(scene: Scene) -> list[tuple[str, str]]:
+    """Output interval and fixed step fit in the run."""
+    n = scene.numerics
+    problems = []
+    if n.output_interval is not None and n.output_interval > n.t_end:
+        problems.append(("numerics.output_interval", f"{n.output_interval:g} s exceeds t_end = {n.t_end:g} s"))
+    if n.dt is not None and n.dt > n.t_end:
+        problems.append(("numerics.dt", f"{n.dt:g} s exceeds t_end = {n.t_end:g} s"))
+    if n.min_steps_per_contact > n.steps_per_contact:
+        problems.append(("numerics.min_steps_per_contact",
+                         f"{n.min_steps_per_contact:g} exceeds steps_per_contact = {n.steps_per_contact:g}"))
+    return problems
+
+
+def scene_problems(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
+    """All whole-scene checks."""
+    from .load import OVERLAP_TOLERANCE
+    return (effect_inputs(scene, spec) + spheres_in_domain(scene) +
+            initial_overlaps(scene, OVERLAP_TOLERANCE) + numerics_consistent(scene))

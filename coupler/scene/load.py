@@ -1,0 +1,281 @@
+"""Read a TOML scene, apply ``--set`` overrides, validate it whole, and build a :class:`Scene`.
+
+Every problem found is reported at once, each with its TOML key path and the reason; no
+traceback reaches the user for a bad scene. Scenes shipped with the package
+(``coupler/scenes/*.toml``) are found by name.
+"""
+from __future__ import annotations
+
+import copy
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from ..effects import REGISTRY, assemble
+from .model import Material, Scene, SceneError, Spheres, Walls
+from .packs import PackError, find_overlaps, lattice_pack, random_pack
+from .schema import SceneSpec
+
+#: An initial overlap above this fraction of the smaller radius is an error.
+OVERLAP_TOLERANCE = 1e-3
+
+
+def builtin_scenes() -> list[str]:
+    """Names of the scenes shipped with the package."""
+    root = resources.files("coupler.scenes")
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def resolve_scene_path(name_or_path: str) -> Path:
+    """A path as given if it exists, else a shipped scene of that name."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    if p.suffix == "" and name_or_path in builtin_scenes():
+        return Path(str(resources.files("coupler.scenes") / f"{name_or_path}.toml"))
+    known = ", ".join(builtin_scenes())
+    raise SceneError([("(file)", f"no scene file {name_or_path!r} and no shipped scene of that name (shipped: {known})")],
+                     source=name_or_path)
+
+
+def read_toml(path: Path) -> dict:
+    """Parse a TOML file; unreadable or malformed files become a SceneError."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except OSError as exc:
+        raise SceneError([("(file)", f"cannot read: {exc.strerror or exc}")], source=str(path)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError([("(file)", f"not valid TOML: {exc}")], source=str(path)) from None
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Split ``a.b.0.c=VALUE``; VALUE is read as a TOML value, or taken as a string."""
+    if "=" not in text:
+        raise SceneError([(text, "an override must look like KEY=VALUE, e.g. numerics.t_end=0.01")], source="--set")
+    key, value = text.split("=", 1)
+    key = key.strip()
+    if not key or any(not part for part in key.split(".")):
+        raise SceneError([(text, "empty key in override")], source="--set")
+    try:
+        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()
+    return key.split("."), parsed
+
+
+def apply_overrides(raw: dict, overrides: list[str]) -> dict:
+    """Return a copy of ``raw`` with each ``KEY=VALUE`` set by its dotted path."""
+    out = copy.deepcopy(raw)
+    for text in overrides:
+        parts, value = parse_override(text)
+        node: Any = out
+        for depth, part in enumerate(parts):
+            last = depth == len(parts) - 1
+            where = ".".join(parts[: depth + 1])
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise SceneError([(where, f"{part!r} is not an index of a list of {len(node)}")], source="--set")
+                idx = int(part)
+                if last:
+                    node[idx] = value
+                else:
+                    node = node[idx]
+            elif isinstance(node, dict):
+                if last:
+                    node[part] = value
+                else:
+                    node = node.setdefault(part, {})
+            else:
+                raise SceneError([(where, "cannot set a key below a plain value")], source="--set")
+    return out
+
+
+def _path(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(top level)"
+
+
+def _schema_problems(exc: ValidationError) -> list[tuple[str, str]]:
+    problems = []
+    for err in exc.errors():
+        loc = tuple(p for p in err["loc"] if p not in ("function-after",))
+        # pydantic names the branch of a union in loc (e.g. "float"); drop it
+        loc = tuple(p for p in loc if not (isinstance(p, str) and p in ("float", "list[float]", "int", "str", "bool")))
+        kind, msg = err["type"], err["msg"]
+        if kind in ("unexpected_keyword_argument", "extra_forbidden"):
+            reason = "unknown key"
+        elif kind == "missing" or kind == "missing_argument":
+            reason = "missing required key"
+        else:
+            found = err.get("input")
+            shown = repr(found) if not isinstance(found, (dict, list)) or len(repr(found)) < 60 else type(found).__name__
+            reason = f"{msg[0].lower() + msg[1:]} (found {shown})"
+        problems.append((_path(loc), reason))
+    # a union of float | list gives one error per branch: keep the first per path
+    seen, unique = set(), []
+    for path, reason in problems:
+        if path not in seen:
+            seen.add(path)
+            unique.append((path, reason))
+    return unique
+
+
+def _vec(values: list[float] | None, dim: int, path: str, problems: list, default: float = 0.0) -> np.ndarray:
+    out = np.full(3, default if values is None else 0.0)
+    if values is None:
+        return out
+    if len(values) != dim:
+        problems.append((path, f"expected {dim} components for a {dim}D scene (found {len(values)})"))
+        return out
+    out[:dim] = values
+    return out
+
+
+def load_scene(name_or_path: str, overrides: list[str] | None = None) -> Scene:
+    """Read, override and validate a scene; raise :class:`SceneError` listing every problem."""
+    path = resolve_scene_path(name_or_path)
+    raw = apply_overrides(read_toml(path), overrides or [])
+    return build_scene(raw, source=str(path))
+
+
+def build_scene(raw: dict, source: str = "scene") -> Scene:
+    """Validate a scene given as a dict (as parsed from TOML) and build it."""
+    try:
+        spec = SceneSpec(**raw) if isinstance(raw, dict) else None
+    except ValidationError as exc:
+        problems = _schema_problems(exc)
+        effects = raw.get("effects")
+        if isinstance(effects, list) and all(isinstance(e, str) for e in effects):
+            problems += assemble(effects)[1]
+        raise SceneError(problems, source=source) from None
+    except TypeError as exc:  # a top-level key that is not a string
+        raise SceneError([("(top level)", str(exc))], source=source) from None
+    problems: list[tuple[str, str]] = []
+    dim = spec.dimension
+
+    plan, effect_problems = assemble(spec.effects)
+    problems += effect_problems
+
+    lo = _vec(spec.domain.lo, dim, "domain.lo", problems, default=-0.5)
+    hi = _vec(spec.domain.hi, dim, "domain.hi", problems, default=0.5)
+    if dim == 2:
+        lo[2], hi[2] = -0.5, 0.5
+    if np.any(hi <= lo):
+        problems.append(("domain.hi", f"must exceed domain.lo on every axis (lo {spec.domain.lo}, hi {spec.domain.hi})"))
+
+    names = list(spec.materials)
+    index = {n: k for k, n in enumerate(names)}
+
+    def material_index(name: str | None, where: str) -> int:
+        if name is None:
+            return -1
+        if name not in index:
+            problems.append((where, f"unknown material {name!r}; defined: {', '.join(names) or 'none'}"))
+            return -1
+        return index[name]
+
+    # spheres: explicit list, then packs
+    pos, vel, omg, rad, mat, fix, labels = [], [], [], [], [], [], []
+    for k, s in enumerate(spec.spheres):
+        where = f"spheres[{k}]"
+        pos.append(_vec(s.position, dim, f"{where}.position", problems))
+        vel.append(_vec(s.velocity, dim, f"{where}.velocity", problems))
+        w = np.zeros(3)
+        if s.omega is not None:
+            if dim == 2:
+                if isinstance(s.omega, list):
+                    problems.append((f"{where}.omega", f"in 2D omega is one number, rad/s about z (found {s.omega})"))
+                else:
+                    w[2] = s.omega
+            elif isinstance(s.omega, list) and len(s.omega) == 3:
+                w[:] = s.omega
+            else:
+                problems.append((f"{where}.omega", f"in 3D omega has 3 components (found {s.omega})"))
+        omg.append(w)
+        rad.append(s.radius)
+        mat.append(material_index(s.material, f"{where}.material"))
+        fix.append(s.fixed)
+        labels.append(where)
+    for k, p in enumerate(spec.packs):
+        where = f"packs[{k}]"
+        plo = _vec(p.lo, dim, f"{where}.lo", problems)
+        phi = _vec(p.hi, dim, f"{where}.hi", problems)
+        v0 = _vec(p.velocity, dim, f"{where}.velocity", problems)
+        m = material_index(p.material, f"{where}.material")
+        try:
+            if p.kind == "lattice":
+                xs, rs = lattice_pack(plo, phi, p.radius, p.spacing, p.count, dim)
+            else:
+                if p.count is None:
+                    problems.append((f"{where}.count", "a random pack needs count"))
+                    continue
+                xs, rs = random_pack(plo, phi, p.radius, p.radius_max, p.count, p.seed, dim)
+        except PackError as exc:
+            problems.append((where, str(exc)))
+            continue
+        for n in range(len(rs)):
+            pos.append(xs[n])
+            vel.append(v0.copy())
+            omg.append(np.zeros(3))
+            rad.append(rs[n])
+            mat.append(m)
+            fix.append(False)
+            labels.append(f"{where} sphere {n}")
+
+    spheres = Spheres(
+        position=np.array(pos, dtype=float).reshape(-1, 3), velocity=np.array(vel, dtype=float).reshape(-1, 3),
+        omega=np.array(omg, dtype=float).reshape(-1, 3), radius=np.array(rad, dtype=float),
+        material=np.array(mat, dtype=np.int64), fixed=np.array(fix, dtype=bool), labels=tuple(labels))
+
+    # walls: explicit, then the domain's faces
+    wp, wn, wm = [], [], []
+    for k, w in enumerate(spec.walls):
+        where = f"walls[{k}]"
+        p = _vec(w.point, dim, f"{where}.point", problems)
+        n = _vec(w.normal, dim, f"{where}.normal", problems)
+        norm = float(np.linalg.norm(n))
+        if norm == 0.0:
+            problems.append((f"{where}.normal", "must not be the zero vector"))
+            norm = 1.0
+        wp.append(p)
+        wn.append(n / norm)
+        wm.append(material_index(w.material, f"{where}.material"))
+    if spec.domain.walls:
+        m = material_index(spec.domain.wall_material, "domain.wall_material")
+        for axis in range(dim):
+            for side, point in ((1.0, lo), (-1.0, hi)):
+                n = np.zeros(3)
+                n[axis] = side
+                wp.append(point.copy())
+                wn.append(n)
+                wm.append(m)
+    walls = Walls(point=np.array(wp, dtype=float).reshape(-1, 3), normal=np.array(wn, dtype=float).reshape(-1, 3),
+                  material=np.array(wm, dtype=np.int64))
+
+    gravity = np.zeros(3)
+    gravity[dim - 1] = -9.81
+    if spec.gravity is not None:
+        gravity = _vec(spec.gravity.vector, dim, "gravity.vector", problems)
+
+    materials = tuple(Material(name=n, **{f: getattr(m, f) for f in
+                                          ("density", "E", "nu", "restitution", "friction", "stiffness")})
+                      for n, m in spec.materials.items())
+    scene = Scene(name=spec.name, description=spec.description, dimension=dim, lo=lo, hi=hi, plan=plan,
+                  materials=materials, spheres=spheres, walls=walls, gravity=gravity, dem=spec.dem,
+                  numerics=spec.numerics, output=spec.output, source=source, raw=raw)
+    if not problems:
+        from .checks import scene_problems
+        problems += scene_problems(scene, spec)
+    if problems:
+        raise SceneError(problems, source=source)
+    return scene

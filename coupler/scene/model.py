@@ -1,0 +1,97 @@
+"""A validated scene: plain frozen dataclasses of numbers and flat arrays (SI units).
+
+This is what solvers receive; it is built by :func:`coupler.scene.load_scene` and never
+holds a reference to the TOML text. Vectors always have three components: in 2D the third
+is zero (positions, velocities, gravity) and the domain's depth is the unit interval.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..effects import Plan
+from .schema import DEMSpec, NumericsSpec, OutputSpec
+
+
+class SceneError(ValueError):
+    """A scene that cannot be run; ``problems`` lists (key path, reason) pairs."""
+
+    def __init__(self, problems: list[tuple[str, str]], source: str = "scene"):
+        self.problems = list(problems)
+        self.source = source
+        lines = [f"{source}: {len(self.problems)} problem(s)"]
+        lines += [f"  {path}: {reason}" for path, reason in self.problems]
+        super().__init__("\n".join(lines))
+
+
+@dataclass(frozen=True)
+class Material:
+    """A solid material (SI). Optional keys are None when the scene does not give them."""
+
+    name: str
+    density: float
+    E: float | None = None
+    nu: float | None = None
+    restitution: float | None = None
+    friction: float | None = None
+    stiffness: float | None = None
+
+
+@dataclass(frozen=True)
+class Spheres:
+    """N spheres as flat arrays: position, velocity (m, m/s; (N, 3)), omega (rad/s; (N, 3)),
+    radius (m; (N,)), material index into ``Scene.materials`` ((N,) int), fixed ((N,) bool),
+    and a label per sphere naming the scene entry it came from."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    omega: np.ndarray
+    radius: np.ndarray
+    material: np.ndarray
+    fixed: np.ndarray
+    labels: tuple[str, ...] = field(default=())
+
+    @property
+    def count(self) -> int:
+        return int(self.radius.shape[0])
+
+
+@dataclass(frozen=True)
+class Walls:
+    """W plane walls: a point (m) and unit inward normal ((W, 3)), material index ((W,),
+    -1 for a rigid wall)."""
+
+    point: np.ndarray
+    normal: np.ndarray
+    material: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(self.material.shape[0])
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything a run needs, validated."""
+
+    name: str
+    description: str
+    dimension: int
+    lo: np.ndarray
+    hi: np.ndarray
+    plan: Plan
+    materials: tuple[Material, ...]
+    spheres: Spheres
+    walls: Walls
+    gravity: np.ndarray
+    dem: DEMSpec
+    numerics: NumericsSpec
+    output: OutputSpec
+    source: str = "scene"
+    raw: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def output_interval(self) -> float:
+        """Time between output frames (s)."""
+        return self.numerics.output_interval or self.numerics.t_end / 100.0

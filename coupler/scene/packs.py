@@ -1,0 +1,101 @@
+"""Generated sphere packs: a lattice, or random non-overlapping spheres in a box (seeded).
+
+Positions in metres; every function returns (positions (N, 3), radii (N,)) with z = 0 in 2D.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+class PackError(ValueError):
+    """A pack that cannot be generated as asked (the message says why)."""
+
+
+def lattice_pack(lo: np.ndarray, hi: np.ndarray, radius: float, spacing: float | None,
+                 count: int | None, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """Simple cubic (2D: square) lattice of spheres fully inside [lo, hi].
+
+    spacing: centre distance (m), default 2 radius; at most ``count`` spheres, filled
+    lowest layer first (z, or y in 2D, slowest), so a capped lattice forms a pile."""
+    spacing = 2.0 * radius if spacing is None else spacing
+    if spacing < 2.0 * radius * (1.0 - 1e-12):
+        raise PackError(f"spacing {spacing:g} m is below the diameter {2 * radius:g} m: the spheres would overlap")
+    axes = []
+    for k in range(dim):
+        first, last = lo[k] + radius, hi[k] - radius
+        if last < first:
+            raise PackError(f"the box is narrower than one sphere along axis {k}")
+        n = int(np.floor((last - first) / spacing + 1e-9)) + 1
+        axes.append(first + spacing * np.arange(n))
+    grids = np.meshgrid(*axes[::-1], indexing="ij")  # slowest axis = last (vertical)
+    pts = np.stack([g.ravel() for g in grids[::-1]], axis=1)
+    if count is not None:
+        if count > len(pts):
+            raise PackError(f"count {count} exceeds the {len(pts)} lattice sites that fit in the box")
+        pts = pts[:count]
+    out = np.zeros((len(pts), 3))
+    out[:, :dim] = pts
+    return out, np.full(len(pts), float(radius))
+
+
+def random_pack(lo: np.ndarray, hi: np.ndarray, radius: float, radius_max: float | None,
+                count: int, seed: int, dim: int, max_attempts: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` non-overlapping spheres placed by random sequential addition in [lo, hi].
+
+    Radii uniform in [radius, radius_max] (default: all equal). Deterministic for a seed.
+    Raises PackError when the box cannot take them (about 0.35 solid fraction in 3D and
+    0.5 in 2D is the practical limit of this method)."""
+    rng = np.random.default_rng(seed)
+    rmax = radius if radius_max is None else radius_max
+    if rmax < radius:
+        raise PackError(f"radius_max {rmax:g} is below radius {radius:g}")
+    radii = rng.uniform(radius, rmax, size=count) if rmax > radius else np.full(count, float(radius))
+    radii = np.sort(radii)[::-1]  # big ones first: they are the hardest to place
+    placed = np.zeros((count, dim))
+    n = 0
+    cell = 2.0 * rmax
+    grid: dict[tuple[int, ...], list[int]] = {}
+    for k in range(count):
+        r = radii[k]
+        span_lo, span_hi = lo[:dim] + r, hi[:dim] - r
+        if np.any(span_hi < span_lo):
+            raise PackError(f"the box is narrower than a sphere of radius {r:g}")
+        for _ in range(max_attempts):
+            p = rng.uniform(span_lo, span_hi)
+            key = tuple(np.floor(p / cell).astype(int))
+            ok = True
+            for off in np.ndindex(*([3] * dim)):
+                nb = tuple(key[a] + off[a] - 1 for a in range(dim))
+                for m in grid.get(nb, ()):
+                    if np.sum((placed[m] - p) ** 2) < (radii[m] + r) ** 2:
+                        ok = False
+                        break
+                if not ok:
+                    break
+            if ok:
+                placed[n] = p
+                grid.setdefault(key, []).append(n)
+                n += 1
+                break
+        else:
+            raise PackError(f"could place only {n} of {count} spheres without overlap: enlarge the box or lower count")
+    out = np.zeros((count, 3))
+    out[:, :dim] = placed
+    return out, radii.copy()
+
+
+def find_overlaps(position: np.ndarray, radius: np.ndarray, tolerance: float) -> list[tuple[int, int, float]]:
+    """Pairs (i, j, overlap in m) whose overlap r_i + r_j - |x_i - x_j| exceeds
+    ``tolerance`` times the smaller radius."""
+    if len(radius) < 2:
+        return []
+    tree = cKDTree(position)
+    pairs = tree.query_pairs(2.0 * float(radius.max()), output_type="ndarray")
+    if len(pairs) == 0:
+        return []
+    i, j = pairs[:, 0], pairs[:, 1]
+    dist = np.linalg.norm(position[i] - position[j], axis=1)
+    overlap = radius[i] + radius[j] - dist
+    bad = overlap > tolerance * np.minimum(radius[i], radius[j])
+    return [(int(a), int(b), float(o)) for a, b, o in zip(i[bad], j[bad], overlap[bad])]

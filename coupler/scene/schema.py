@@ -1,0 +1,207 @@
+"""The scene file's schema: what a TOML scene may contain, key by key.
+
+These pydantic dataclasses check *types and ranges* of single values (strict: a string is
+never coerced to a number, unknown keys are errors). Checks that need several values at
+once (overlaps, spheres outside the domain, effects lacking inputs) live in
+:mod:`coupler.scene.checks`. Nothing here imports Numba or a backend, so validating a scene
+is instant.
+
+All quantities are SI: metres, seconds, kilograms, pascals, newtons.
+
+Example (parsed by ``tests/coupler/scene/test_schema.py``)::
+
+    name = "two_spheres"
+    dimension = 3
+    effects = ["hertz", "rotation"]
+
+    [domain]
+    lo = [-0.1, -0.1, -0.1]
+    hi = [0.1, 0.1, 0.1]
+
+    [materials.granite]
+    E = 6.0e10          # Young's modulus, Pa
+    nu = 0.25           # Poisson's ratio
+    density = 2650.0    # kg/m^3
+
+    [[spheres]]
+    material = "granite"
+    radius = 0.015
+    position = [-0.0151, 0.0, 0.0]
+    velocity = [0.175, 0.0, 0.0]
+
+    [numerics]
+    t_end = 1e-3
+"""
+from __future__ import annotations
+
+from typing import Annotated, Literal, Optional, Union
+
+from pydantic import ConfigDict, Field, Strict
+from pydantic.dataclasses import dataclass
+
+# Strict scalars (no "1" -> 1.0 coercion); nested tables still build from dicts.
+_CONFIG = ConfigDict(extra="forbid", frozen=True)
+Float = Annotated[float, Strict()]
+Int = Annotated[int, Strict()]
+Bool = Annotated[bool, Strict()]
+Str = Annotated[str, Strict()]
+
+Vec = Annotated[list[Float], Field(min_length=2, max_length=3)]
+Positive = Annotated[float, Strict(), Field(gt=0)]
+
+
+@dataclass(config=_CONFIG)
+class MaterialSpec:
+    """A solid material. Which keys are needed depends on the effects (see ``effects.py``).
+
+    E: Young's modulus (Pa), used by ``hertz``. nu: Poisson's ratio, in (-1, 0.5).
+    density: kg/m^3. restitution: coefficient of restitution in (0, 1], used by ``damping``.
+    friction: Coulomb coefficient (-), used by ``tangential_friction``.
+    stiffness: linear contact stiffness c (N/m; N/m per metre of depth in 2D), used by ``linear``.
+    """
+
+    density: Positive
+    E: Optional[Positive] = None
+    nu: Optional[Annotated[float, Strict(), Field(gt=-1.0, lt=0.5)]] = None
+    restitution: Optional[Annotated[float, Strict(), Field(gt=0.0, le=1.0)]] = None
+    friction: Optional[Annotated[float, Strict(), Field(ge=0.0)]] = None
+    stiffness: Optional[Positive] = None
+
+
+@dataclass(config=_CONFIG)
+class DomainSpec:
+    """Axis-aligned box [lo, hi] (m). ``walls = true`` puts a plane wall on every face."""
+
+    lo: Vec
+    hi: Vec
+    walls: Bool = False
+    wall_material: Optional[Str] = None
+
+
+@dataclass(config=_CONFIG)
+class SphereSpec:
+    """One sphere (a disk of unit depth in 2D). omega: rad/s; in 2D a single number (about z)."""
+
+    material: Str
+    radius: Positive
+    position: Vec
+    velocity: Optional[Vec] = None
+    omega: Optional[Union[Float, Vec]] = None
+    fixed: Bool = False
+
+
+@dataclass(config=_CONFIG)
+class PackSpec:
+    """A generated set of spheres inside the box [lo, hi].
+
+    kind = "lattice": a simple cubic (square in 2D) lattice with the given ``spacing``
+    (default 2 radius), at most ``count`` spheres if given.
+    kind = "random": ``count`` non-overlapping spheres at random positions (seeded), radii
+    uniform in [radius, radius_max] when radius_max is given.
+    """
+
+    kind: Literal["lattice", "random"]
+    material: Str
+    radius: Positive
+    lo: Vec
+    hi: Vec
+    count: Optional[Annotated[int, Strict(), Field(gt=0)]] = None
+    spacing: Optional[Positive] = None
+    radius_max: Optional[Positive] = None
+    seed: Int = 0
+    velocity: Optional[Vec] = None
+
+
+@dataclass(config=_CONFIG)
+class WallSpec:
+    """Infinite plane through ``point`` with unit ``normal`` pointing into the domain.
+
+    ``material`` absent means a rigid wall (sigma = 0) that lends the sphere's own
+    restitution and friction.
+    """
+
+    point: Vec
+    normal: Vec
+    material: Optional[Str] = None
+
+
+@dataclass(config=_CONFIG)
+class GravitySpec:
+    """Gravitational acceleration (m/s^2); default (0, -9.81) in 2D, (0, 0, -9.81) in 3D."""
+
+    vector: Vec
+
+
+@dataclass(config=_CONFIG)
+class DEMSpec:
+    """Options of the DEM solver.
+
+    integrator: "verlet" (velocity Verlet, one force evaluation a step) or
+    "predictor_corrector" (the SPEC's midpoint leapfrog, two evaluations a step).
+    damping_model: "calibrated" (the damper is solved so that the clamped law returns the
+    requested restitution exactly) or "tsuji" (the closed-form coefficient LIGGGHTS uses).
+    clamp_normal_force: no pull while separating (SPEC [choice]); LIGGGHTS' default is off.
+    inertia_2d: "disk" (1/2 m r^2, the project's 2D physics) or "sphere" (2/5 m r^2, what
+    LIGGGHTS 3.8 uses for disks).
+    skin: neighbour-list skin (m); default 0.3 x the mean radius.
+    backend: "native" or "liggghts".
+    """
+
+    integrator: Literal["verlet", "predictor_corrector"] = "verlet"
+    damping_model: Literal["calibrated", "tsuji"] = "calibrated"
+    clamp_normal_force: Bool = True
+    inertia_2d: Literal["disk", "sphere"] = "disk"
+    skin: Optional[Positive] = None
+    backend: Literal["native", "liggghts"] = "native"
+
+
+@dataclass(config=_CONFIG)
+class NumericsSpec:
+    """End time and step-size control (s).
+
+    dt: a fixed step; absent, the step is chosen from (P10) with ``beta_s`` and from the
+    contact duration, so that a contact at the fastest expected closing speed spans
+    ``steps_per_contact`` steps. A step that gives fewer than ``min_steps_per_contact`` is
+    handled by ``unresolved``: "reduce" (shrink it), "refuse" (stop with an error) or
+    "warn" (run it and say so loudly; for accuracy studies only).
+    max_closing_speed (m/s): the fastest closing speed to resolve; default from the initial
+    velocities plus free fall across the domain.
+    output_interval: time between output frames; default t_end / 100.
+    """
+
+    t_end: Positive
+    dt: Optional[Positive] = None
+    beta_s: Annotated[float, Strict(), Field(ge=0.125, le=0.5)] = 0.2
+    steps_per_contact: Annotated[float, Strict(), Field(ge=20.0)] = 50.0
+    min_steps_per_contact: Annotated[float, Strict(), Field(ge=5.0)] = 20.0
+    unresolved: Literal["reduce", "refuse", "warn"] = "reduce"
+    max_closing_speed: Optional[Positive] = None
+    output_interval: Optional[Positive] = None
+
+
+@dataclass(config=_CONFIG)
+class OutputSpec:
+    """Where results go: ``<directory>/<name>.h5`` and ``.xdmf`` (name defaults to the scene's)."""
+
+    directory: Str = "out"
+    name: Optional[Str] = None
+    enabled: Bool = True
+
+
+@dataclass(config=_CONFIG)
+class SceneSpec:
+    """The whole scene file."""
+
+    name: Str
+    dimension: Literal[2, 3]
+    domain: DomainSpec
+    effects: list[Str]
+    materials: dict[Str, MaterialSpec]
+    numerics: NumericsSpec
+    description: Str = ""
+    spheres: list[SphereSpec] = Field(default_factory=list)
+    packs: list[PackSpec] = Field(default_factory=list)
+    walls: list[WallSpec] = Field(default_factory=list)
+    gravity: Optional[GravitySpec] = None
+    dem: DEMSpec = Field(default_factory=DEMSpec)
+    output: OutputSpec = Field(default_factory=OutputSpec)
