@@ -40,7 +40,7 @@ def lattice_pack(lo: np.ndarray, hi: np.ndarray, radius: float, spacing: float |
 
 
 def random_pack(lo: np.ndarray, hi: np.ndarray, radius: float, radius_max: float | None,
-                count: int, seed: int, dim: int, max_attempts: int = 200) -> tuple[np.ndarray, np.ndarray]:
+                count: int, seed: int, dim: int, max_attempts: int = 5000) -> tuple[np.ndarray, np.ndarray]:
     """``count`` non-overlapping spheres placed by random sequential addition in [lo, hi].
 
     Radii uniform in [radius, radius_max] (default: all equal). Deterministic for a seed.

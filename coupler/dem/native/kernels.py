@@ -271,10 +271,15 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
             npair += 1
             if tang:
                 stats_i[S_TANG] += 1
-                # relative velocity of the contact point: v_i - v_j - (r_i w_i + r_j w_j) x e
-                sx = radius[i] * w[i, 0] + radius[j] * w[j, 0]
-                sy = radius[i] * w[i, 1] + radius[j] * w[j, 1]
-                sz = radius[i] * w[i, 2] + radius[j] * w[j, 2]
+                # contact point in the middle of the overlap: lever arms l_i = r_i - delta/2,
+                # l_j = r_j - delta/2 (they add up to |x_i - x_j|, so the force pair has no
+                # net moment: angular momentum is conserved to round-off).
+                # Relative velocity there: v_i - v_j - (l_i w_i + l_j w_j) x e
+                li = radius[i] - 0.5 * delta
+                lj = radius[j] - 0.5 * delta
+                sx = li * w[i, 0] + lj * w[j, 0]
+                sy = li * w[i, 1] + lj * w[j, 1]
+                sz = li * w[i, 2] + lj * w[j, 2]
                 cx = vrx - (sy * ez - sz * ey)
                 cy = vry - (sz * ex - sx * ez)
                 cz = vrz - (sx * ey - sy * ex)
@@ -310,16 +315,16 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                 fx += t[0]
                 fy += t[1]
                 fz += t[2]
-                # torque on i: (-r_i e) x F_t; on j: (r_j e) x (-F_t)
+                # torque on i: (-l_i e) x F_t; on j: (l_j e) x (-F_t)
                 tx = -(ey * t[2] - ez * t[1])
                 ty = -(ez * t[0] - ex * t[2])
                 tz = -(ex * t[1] - ey * t[0])
-                tq[i, 0] += radius[i] * tx
-                tq[i, 1] += radius[i] * ty
-                tq[i, 2] += radius[i] * tz
-                tq[j, 0] += radius[j] * tx
-                tq[j, 1] += radius[j] * ty
-                tq[j, 2] += radius[j] * tz
+                tq[i, 0] += li * tx
+                tq[i, 1] += li * ty
+                tq[i, 2] += li * tz
+                tq[j, 0] += lj * tx
+                tq[j, 1] += lj * ty
+                tq[j, 2] += lj * tz
             f[i, 0] += fx
             f[i, 1] += fy
             f[i, 2] += fz
@@ -363,7 +368,8 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                 fx, fy, fz = fn * ex, fn * ey, fn * ez
                 if tang:
                     stats_i[S_TANG] += 1
-                    sx, sy, sz = radius[i] * w[i, 0], radius[i] * w[i, 1], radius[i] * w[i, 2]
+                    li = radius[i] - delta  # the contact point is on the wall plane
+                    sx, sy, sz = li * w[i, 0], li * w[i, 1], li * w[i, 2]
                     cx = v[i, 0] - (sy * ez - sz * ey)
                     cy = v[i, 1] - (sz * ex - sx * ez)
                     cz = v[i, 2] - (sx * ey - sy * ex)
@@ -381,9 +387,9 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                     fx += t[0]
                     fy += t[1]
                     fz += t[2]
-                    tq[i, 0] += -radius[i] * (ey * t[2] - ez * t[1])
-                    tq[i, 1] += -radius[i] * (ez * t[0] - ex * t[2])
-                    tq[i, 2] += -radius[i] * (ex * t[1] - ey * t[0])
+                    tq[i, 0] += -li * (ey * t[2] - ez * t[1])
+                    tq[i, 1] += -li * (ez * t[0] - ex * t[2])
+                    tq[i, 2] += -li * (ex * t[1] - ey * t[0])
                 f[i, 0] += fx
                 f[i, 1] += fy
                 f[i, 2] += fz
@@ -433,7 +439,8 @@ def advance(scheme, nsteps, dt, x, v, w, fc, tc, f_ext, t_ext, grav, mass, inv_m
     """Advance ``nsteps`` steps of ``dt``; scheme 0 = velocity Verlet, 1 = predictor-corrector.
 
     Velocity Verlet: half kick with the forces of the previous step (contact forces kept in
-    fc, tc; external and gravity as now), drift, forces, half kick.
+    fc, tc; external and gravity as now), drift, forces, half kick. The forces' velocity
+    terms see ``v_{n+1/2} + dt/2 a_n``, the end-of-step velocity to second order.
     Predictor-corrector (SPEC section 1, Monaghan 1989): ``y_h = y_n + dt/2 F(y_n)``,
     ``y_{n+1} = y_n + dt F(y_h)`` for y in {x, v, omega} and the tangential displacement.
     Returns the (possibly rebuilt) neighbour list; the history ends in the A arrays."""
@@ -463,7 +470,13 @@ def advance(scheme, nsteps, dt, x, v, w, fc, tc, f_ext, t_ext, grav, mass, inv_m
                 nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
                 x_ref[:, :] = x
                 stats_i[S_REBUILD] += 1
-            contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
+            # velocities at t_{n+1} predicted with the old forces, for the velocity-dependent
+            # terms (damping, friction): v_{n+1/2} alone would lag them by dt/2 (first order)
+            for i in range(n):
+                for k in range(3):
+                    v0[i, k] = v[i, k] + half * f[i, k] * inv_mass[i]
+                    w0[i, k] = w[i, k] + half * tq[i, k] * inv_inertia[i] if rot else w[i, k]
+            contact_forces(x, v0, w0, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
                            cur_j, cur_xi, cur_j, cur_xi, tmp_j, tmp_xi, cur_w, cur_w, tmp_w,
                            1.0, 1.0, dt, fc, tc, stats_i, stats_f)
             cur_j, tmp_j = tmp_j, cur_j
