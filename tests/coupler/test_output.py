@@ -1,0 +1,42 @@
+"""HDF5 output layout (README) and the XDMF file ParaView reads."""
+import tomllib
+import xml.etree.ElementTree as ET
+
+import h5py
+import numpy as np
+
+from coupler.runner import run_scene
+from coupler.scene import load_scene
+
+
+def test_collision_output_layout_and_xdmf(tmp_path):
+    scene = load_scene("collision", ["numerics.output_interval=2.5e-4"])
+    result = run_scene(scene, out_dir=tmp_path, progress=False)
+    with h5py.File(result.output) as f:
+        assert f.attrs["scene"] == "collision" and f.attrs["backend"] == "native"
+        g = f["spheres"]
+        assert g["id"][:].tolist() == [1, 2]
+        assert g["time"].shape == (5,)
+        np.testing.assert_allclose(g["time"][:], [0, 2.5e-4, 5e-4, 7.5e-4, 1e-3], atol=1e-15)
+        for name in ("position", "velocity", "omega", "force"):
+            assert g[name].shape == (5, 2, 3)
+        np.testing.assert_allclose(g["radius"][:], 0.015)
+        np.testing.assert_allclose(g["mass"][:], 4 / 3 * np.pi * 0.015 ** 3 * 2650)
+        # the spheres met and separated: velocities reversed, momentum zero
+        np.testing.assert_allclose(g["velocity"][-1, :, 0], [-0.175, 0.175], rtol=1e-3)
+        c = f["contacts"]
+        assert c["n_pairs"].shape == (5,) and c["max_overlap"][:].max() > 0
+        ke0 = c["kinetic_energy"][0]
+        assert abs(c["kinetic_energy"][-1] / ke0 - 1) < 1e-3
+        scene_back = tomllib.loads(f["scene_toml"][()].decode())
+        assert scene_back["numerics"]["output_interval"] == 2.5e-4
+    root = ET.parse(result.output.with_suffix(".xdmf")).getroot()
+    grids = root.findall(".//Grid[@GridType='Uniform']")
+    assert len(grids) == 5
+    assert [float(g.find("Time").get("Value")) for g in grids][-1] == 1e-3
+    names = {a.get("Name") for a in grids[0].findall("Attribute")}
+    assert {"velocity", "omega", "force", "radius", "mass", "id"} <= names
+    item = grids[3].find("Geometry/DataItem")
+    start = item.find("DataItem").text.split()
+    assert start[:3] == ["3", "0", "0"]
+    assert item.findall("DataItem")[1].text == f"{result.output.name}:/spheres/position"
