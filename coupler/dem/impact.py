@@ -70,7 +70,7 @@ class Impact:
     def scene(self, dt: float, unresolved: str = "warn"):
         """A validated two-body scene of this impact with a fixed step dt."""
         r, v, dim = self.radius, self.speed, self.dim
-        gap = 0.05 * r
+        gap = self.gap
         mat = {"density": self.density, "E": self.E, "nu": self.nu}
         if self.stiffness is not None:
             mat["stiffness"] = self.stiffness
@@ -102,9 +102,14 @@ class Impact:
                "numerics": {"t_end": 1.0, "dt": dt, "unresolved": unresolved}}
         return build_scene(raw, source="impact")
 
+    @property
+    def gap(self) -> float:
+        """Initial surface gap (m): a quarter of a contact duration of approach."""
+        return 0.25 * self.speed * self.theory()["t_contact"]
+
     def approach_time(self) -> float:
         """Time (s) before the surfaces touch."""
-        return 0.05 * self.radius / self.speed
+        return self.gap / self.speed
 
 
 @dataclass(frozen=True)

@@ -153,7 +153,6 @@ def _normal_law(law, E_star, c, delta, R_star):
 def _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt, cap, a_force, a_out, dt):
     """Tangential force and the displacement to store (see module doc)."""
     # turn both histories into the current tangent plane, keeping their length
-    out = np.empty(6)
     for k in range(2):
         if k == 0:
             px, py, pz = rx, ry, rz
@@ -192,8 +191,7 @@ def _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt, cap, 
         ox *= s
         oy *= s
         oz *= s
-    out[0], out[1], out[2], out[3], out[4], out[5] = fx, fy, fz, ox, oy, oz
-    return out
+    return fx, fy, fz, ox, oy, oz
 
 
 @jit

@@ -5,9 +5,19 @@ returns e exactly without the clamp, and with the clamp F_n >= 0 returns
 e = 0.1 -> 0.253, 0.3 -> 0.397, 0.5 -> 0.550, 0.7 -> 0.718, 0.9 -> 0.902, for both laws;
 the default "calibrated" model solves the coefficient for the law as run.
 
-The simulated restitution converges with the step: at e = 0.1 (the heaviest damping) it is
-0.104 / 0.101 / 0.099 at t_c/50, /100, /200 (linear, sphere-sphere; Hertz 0.098 / 0.0996 /
-0.1003), so these runs use t_c/100; for e >= 0.3, t_c/50 is within 2 %.
+The simulated restitution of a damped contact converges at FIRST order in dt: the clamp
+puts a kink in the force at separation, and the linear law's damper switches on at full
+strength at first touch. Worst relative error over six contact phases (dt = t_c/n, t_c the
+undamped duration), measured here:
+
+    n            50      100     200     400
+    linear 0.1   8.0 %   3.9 %   2.0 %   1.0 %
+    linear 0.3   3.2 %   1.6 %   0.8 %   0.4 %
+    hertz  0.1   2.4 %   1.1 %   0.5 %   0.2 %
+    hertz  0.3   0.9 %   0.4 %   0.2 %   0.1 %
+
+so these runs use n = 400 for the linear law below e = 0.5, n = 100 for Hertz below 0.5,
+and n = 50 otherwise.
 """
 import math
 
@@ -26,7 +36,8 @@ E_VALUES = [0.1, 0.3, 0.5, 0.7, 0.9]
 def test_simulated_restitution_within_two_percent(law, wall, e):
     imp = Impact(E=1e8, nu=0.3, density=2500.0, radius=0.01, speed=1.0, law=law, stiffness=2e5, restitution=e,
                  wall=wall)
-    res = run_impact(imp, imp.theory()["t_contact"] / (100 if e < 0.3 else 50))
+    n = 50 if e >= 0.5 else (400 if law == "linear" else 100)
+    res = run_impact(imp, imp.theory()["t_contact"] / n)
     assert res.restitution == pytest.approx(e, rel=0.02)
 
 
