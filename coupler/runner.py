@@ -16,7 +16,6 @@ from tqdm import tqdm
 
 from .dem import make_backend
 from .dem.backend import DEMBackend, SphereState
-from .dem.properties import wall_material_index
 from .dem.timestep import StepChoice, check_observed, choose_step
 from .output import SphereWriter
 from .scene import Scene
@@ -62,9 +61,7 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
     progress: True/False forces the progress bar on/off, None shows it on a terminal only."""
     name = backend_name or scene.dem.backend
     backend: DEMBackend = make_backend(name, scene)
-    wall_mat = wall_material_index(scene)
-    props = getattr(backend, "props")
-    choice = choose_step(scene, props, backend.mass, wall_mat)
+    choice = choose_step(scene)
     messages = [choice.message] if choice.message else []
     for m in messages:
         log(m)
@@ -76,7 +73,7 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
         attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": name, "dt": choice.dt,
                  "source": scene.source, "effects": ",".join(scene.plan.effects)}
         writer = SphereWriter(path, backend.state(), attrs, _toml_text(scene.raw))
-        writer.write(backend.state(), backend.contact_stats(), backend.kinetic_energy())
+        writer.write(backend.state(), backend.contact_stats(), backend.state().kinetic_energy())
     t_end = scene.numerics.t_end
     interval = scene.output_interval
     frames = max(1, math.ceil(t_end / interval - 1e-9))
@@ -93,9 +90,8 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
             backend.advance(span, nsub)
             steps += nsub
             if writer is not None:
-                writer.write(backend.state(), backend.contact_stats(), backend.kinetic_energy())
-            new = check_observed(choice, backend.contact_stats().max_closing_speed, scene, props, backend.mass,
-                                 wall_mat)
+                writer.write(backend.state(), backend.contact_stats(), backend.state().kinetic_energy())
+            new = check_observed(choice, backend.contact_stats().max_closing_speed, scene)
             if new is not choice:
                 if new.message:
                     messages.append(new.message)

@@ -47,10 +47,9 @@ def pile_scene(n: int, effects=None):
 def time_steps(scene, steps: int, warmup: int = 200) -> dict:
     """Time ``steps`` native DEM steps after ``warmup`` steps."""
     from ..dem.native.backend import NativeDEM
-    from ..dem.properties import wall_material_index
     from ..dem.timestep import choose_step
     b = NativeDEM(scene)
-    dt = choose_step(scene, b.props, b.mass, wall_material_index(scene)).dt
+    dt = choose_step(scene).dt
     b.advance(warmup * dt, warmup)
     t0 = time.perf_counter()
     b.advance(steps * dt, steps)

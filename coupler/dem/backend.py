@@ -24,7 +24,8 @@ class SphereState:
     """Sphere state at ``time`` (s), every array ordered by ``ids``.
 
     position, velocity, omega, force (N,3): m, m/s, rad/s, N (force: the total of contacts,
-    external load and gravity at the last force evaluation); radius (m), mass (kg): (N,)."""
+    external load and gravity at the last force evaluation); radius (m), mass (kg), moment
+    of inertia (kg m^2): (N,). Fixed spheres have zero velocity."""
 
     time: float
     ids: np.ndarray
@@ -34,6 +35,12 @@ class SphereState:
     force: np.ndarray
     radius: np.ndarray
     mass: np.ndarray
+    inertia: np.ndarray
+
+    def kinetic_energy(self) -> float:
+        """Translational plus rotational kinetic energy (J; J/m in 2D)."""
+        return float(0.5 * np.sum(self.mass * np.sum(self.velocity ** 2, axis=1))
+                     + 0.5 * np.sum(self.inertia * np.sum(self.omega ** 2, axis=1)))
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,12 @@ def sphere_mass(radius: np.ndarray, density: np.ndarray, dim: int) -> np.ndarray
     return math.pi * radius ** 2 * density
 
 
+def scene_masses(scene: Scene) -> np.ndarray:
+    """Mass (kg) of every sphere of a scene."""
+    density = np.array([scene.materials[m].density for m in scene.spheres.material], dtype=float)
+    return sphere_mass(scene.spheres.radius, density.reshape(scene.spheres.count), scene.dimension)
+
+
 def inertia_factor(dim: int, inertia_2d: str) -> float:
     """I = factor m r^2."""
     if dim == 3 or inertia_2d == "sphere":

@@ -126,13 +126,18 @@ def resolve(dt: float, t_contact: float, v_close: float, scene: Scene, source: s
                       what + f"; reduced to {new:.4g} s")
 
 
-def choose_step(scene: Scene, props: np.ndarray, mass: np.ndarray, wall_mat: np.ndarray) -> StepChoice:
-    """The DEM step for a scene (see module doc)."""
-    from .properties import law_code
+def _contact_time(scene: Scene, v: float) -> float:
+    from .properties import law_code, pair_table, scene_masses, wall_material_index
     s = scene.spheres
-    law = law_code(scene)
+    return shortest_contact_time(law_code(scene), pair_table(scene), s.material, s.radius, scene_masses(scene),
+                                 s.fixed, wall_material_index(scene), v)
+
+
+def choose_step(scene: Scene) -> StepChoice:
+    """The DEM step for a scene (see module doc)."""
+    s = scene.spheres
     v_close = expected_closing_speed(scene)
-    t_c = shortest_contact_time(law, props, s.material, s.radius, mass, s.fixed, wall_mat, v_close)
+    t_c = _contact_time(scene, v_close)
     if scene.numerics.dt is not None:
         return resolve(float(scene.numerics.dt), t_c, v_close, scene, "fixed")
     r_min = float(s.radius.min()) if s.count else 1.0
@@ -143,13 +148,9 @@ def choose_step(scene: Scene, props: np.ndarray, mass: np.ndarray, wall_mat: np.
     return StepChoice(dt, t_c, v_close, t_c / dt, "auto")
 
 
-def check_observed(choice: StepChoice, observed_speed: float, scene: Scene, props: np.ndarray, mass: np.ndarray,
-                   wall_mat: np.ndarray) -> StepChoice:
+def check_observed(choice: StepChoice, observed_speed: float, scene: Scene) -> StepChoice:
     """Re-check the step against the fastest closing speed met so far; may reduce or refuse."""
     if observed_speed <= choice.v_close:
         return choice
-    from .properties import law_code
-    s = scene.spheres
     v = observed_speed * 1.2
-    t_c = shortest_contact_time(law_code(scene), props, s.material, s.radius, mass, s.fixed, wall_mat, v)
-    return resolve(choice.dt, t_c, v, scene, choice.source)
+    return resolve(choice.dt, _contact_time(scene, v), v, scene, choice.source)

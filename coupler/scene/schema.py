@@ -144,6 +144,9 @@ class DEMSpec:
     inertia_2d: "disk" (1/2 m r^2, the project's 2D physics) or "sphere" (2/5 m r^2, what
     LIGGGHTS 3.8 uses for disks).
     skin: neighbour-list skin (m); default 0.3 x the mean radius.
+    force_velocity: the velocity velocity Verlet hands to damping and friction:
+    "predicted" (v_{n+1/2} + dt/2 a_n, second order; default) or "half_step" (v_{n+1/2},
+    first order, what LIGGGHTS does).
     backend: "native" or "liggghts".
     """
 
@@ -152,6 +155,7 @@ class DEMSpec:
     clamp_normal_force: Bool = True
     inertia_2d: Literal["disk", "sphere"] = "disk"
     skin: Optional[Positive] = None
+    force_velocity: Literal["predicted", "half_step"] = "predicted"
     backend: Literal["native", "liggghts"] = "native"
 
 

@@ -47,6 +47,7 @@ class NativeDEM(DEMBackend):
         self.flags[K.F_CLAMP] = scene.dem.clamp_normal_force
         self.flags[K.F_DIM] = dim
         self.flags[K.F_GRAV] = plan.has("gravity")
+        self.flags[K.F_VPRED] = scene.dem.force_velocity == "predicted"
         self.scheme = SCHEMES[scene.dem.integrator]
         self.gravity = scene.gravity.astype(float).copy()
         self.wall_p = np.ascontiguousarray(scene.walls.point, dtype=float).reshape(-1, 3)
@@ -113,7 +114,7 @@ class NativeDEM(DEMBackend):
     def state(self) -> SphereState:
         return SphereState(time=self._time, ids=np.arange(1, self.count + 1), position=self.x.copy(),
                            velocity=self.v.copy(), omega=self.w.copy(), force=self.total_force(),
-                           radius=self.radius.copy(), mass=self.mass.copy())
+                           radius=self.radius.copy(), mass=self.mass.copy(), inertia=self.inertia.copy())
 
     def contact_stats(self) -> ContactStats:
         f = self.stats_f

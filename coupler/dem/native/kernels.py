@@ -15,10 +15,12 @@ which ``stats_i`` counters prove in the tests):
 - damping: ``d_v = coef sqrt(S_n m*)``, ``S_n`` = 2 E* sqrt(R* delta) (Hertz) or c
   (linear); ``coef`` from :mod:`coupler.dem.restitution`;
 - clamp **[choice]**: total normal force >= 0 (no pull while separating);
-- tangential friction: a spring on the accumulated tangential displacement xi
-  (``k_t = 8 G* sqrt(R* delta)`` Hertz, Mindlin; ``k_t = 2/7 c`` linear), damped like the
-  normal direction, limited by Coulomb ``|F_t| <= mu F_n``; xi is kept per contact, turned
-  into the current tangent plane each step (magnitude kept) and capped at ``mu F_n / k_t``.
+- tangential friction (Cundall-Strack, the model of LIGGGHTS' ``tangential history``): a
+  spring on the accumulated tangential displacement xi (``k_t = 8 G* sqrt(R* delta)``
+  Hertz, Mindlin; ``k_t = 2/7 c`` linear), projected onto the current tangent plane each
+  step; while sticking the damper ``g_t v_t`` (same coefficient as the normal one) is
+  added; the elastic part is limited by Coulomb ``|F_t| <= mu |F_n|`` (sliding: no damper,
+  xi reset to the limit).
 - walls: the same law with the wall as a sphere of infinite radius and mass
   (``R* = r_i``, ``m* = m_i``, SPEC [choice]).
 
@@ -38,8 +40,8 @@ from ..._numba import jit
 MAXC = 24  # contacts stored per sphere (i < j); more sets stats_i[S_OVERFLOW]
 
 # flags
-F_LAW, F_DAMP, F_TANG, F_WALLS, F_ROT, F_CLAMP, F_DIM, F_GRAV = range(8)
-N_FLAGS = 8
+F_LAW, F_DAMP, F_TANG, F_WALLS, F_ROT, F_CLAMP, F_DIM, F_GRAV, F_VPRED = range(9)
+N_FLAGS = 9
 LAW_NONE, LAW_HERTZ, LAW_LINEAR = 0, 1, 2
 # pair property columns
 P_ESTAR, P_GSTAR, P_DAMP, P_MU, P_C = range(5)
@@ -150,44 +152,34 @@ def _normal_law(law, E_star, c, delta, R_star):
 
 
 @jit
+def _project(px, py, pz, ex, ey, ez):
+    pn = px * ex + py * ey + pz * ez
+    return px - pn * ex, py - pn * ey, pz - pn * ez
+
+
+@jit
 def _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt, cap, a_force, a_out, dt):
-    """Tangential force and the displacement to store (see module doc)."""
-    # turn both histories into the current tangent plane, keeping their length
-    for k in range(2):
-        if k == 0:
-            px, py, pz = rx, ry, rz
-        else:
-            px, py, pz = bx, by, bz
-        mag2 = px * px + py * py + pz * pz
-        pn = px * ex + py * ey + pz * ez
-        px -= pn * ex
-        py -= pn * ey
-        pz -= pn * ez
-        t2 = px * px + py * py + pz * pz
-        if t2 > 0.0:
-            s = math.sqrt(mag2 / t2)
-            px *= s
-            py *= s
-            pz *= s
-        if k == 0:
-            rx, ry, rz = px, py, pz
-        else:
-            bx, by, bz = px, py, pz
-    fx = -kt * (rx + a_force * dt * vtx) - gt * vtx
-    fy = -kt * (ry + a_force * dt * vty) - gt * vty
-    fz = -kt * (rz + a_force * dt * vtz) - gt * vtz
+    """Tangential force and the displacement to store (Cundall-Strack, as LIGGGHTS'
+    ``tangential history``): xi is advanced by v_t dt and projected onto the tangent plane;
+    the elastic force is -k_t xi; if it exceeds the Coulomb limit ``cap`` = mu |F_n| the
+    contact slides (force scaled to the limit, no damping, xi reset to -F_t/k_t), otherwise
+    the damper -g_t v_t is added."""
+    fx, fy, fz = _project(rx + a_force * dt * vtx, ry + a_force * dt * vty, rz + a_force * dt * vtz, ex, ey, ez)
+    ox, oy, oz = _project(bx + a_out * dt * vtx, by + a_out * dt * vty, bz + a_out * dt * vtz, ex, ey, ez)
+    fx, fy, fz = -kt * fx, -kt * fy, -kt * fz
     fm = math.sqrt(fx * fx + fy * fy + fz * fz)
     if fm > cap:
-        s = cap / fm if fm > 0.0 else 0.0
+        s = cap / fm
         fx *= s
         fy *= s
         fz *= s
-    ox = bx + a_out * dt * vtx
-    oy = by + a_out * dt * vty
-    oz = bz + a_out * dt * vtz
+    else:
+        fx -= gt * vtx
+        fy -= gt * vty
+        fz -= gt * vtz
     om = kt * math.sqrt(ox * ox + oy * oy + oz * oz)
     if om > cap:
-        s = cap / om if om > 0.0 else 0.0
+        s = cap / om
         ox *= s
         oy *= s
         oz *= s
@@ -303,7 +295,7 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                     if h_base_j[i, q] < 0:
                         break
                 t = _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt,
-                                props[a, b, P_MU] * fn, a_force, a_out, dt)
+                                props[a, b, P_MU] * abs(fn), a_force, a_out, dt)
                 if nout < MAXC:
                     h_out_j[i, nout] = j
                     h_out_xi[i, nout, 0], h_out_xi[i, nout, 1], h_out_xi[i, nout, 2] = t[3], t[4], t[5]
@@ -366,7 +358,7 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                 fx, fy, fz = fn * ex, fn * ey, fn * ez
                 if tang:
                     stats_i[S_TANG] += 1
-                    li = radius[i] - delta  # the contact point is on the wall plane
+                    li = radius[i] - 0.5 * delta  # lever arm as LIGGGHTS' (r - delta/2)
                     sx, sy, sz = li * w[i, 0], li * w[i, 1], li * w[i, 2]
                     cx = v[i, 0] - (sy * ez - sz * ey)
                     cy = v[i, 1] - (sz * ex - sx * ez)
@@ -380,7 +372,7 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                     gt = props[a, b, P_DAMP] * math.sqrt(kt * m_star) if damp else 0.0
                     t = _tangential(ex, ey, ez, vtx, vty, vtz, wh_read[i, k, 0], wh_read[i, k, 1], wh_read[i, k, 2],
                                     wh_base[i, k, 0], wh_base[i, k, 1], wh_base[i, k, 2], kt, gt,
-                                    props[a, b, P_MU] * fn, a_force, a_out, dt)
+                                    props[a, b, P_MU] * abs(fn), a_force, a_out, dt)
                     wh_out[i, k, 0], wh_out[i, k, 1], wh_out[i, k, 2] = t[3], t[4], t[5]
                     fx += t[0]
                     fy += t[1]
@@ -470,11 +462,15 @@ def advance(scheme, nsteps, dt, x, v, w, fc, tc, f_ext, t_ext, grav, mass, inv_m
                 stats_i[S_REBUILD] += 1
             # velocities at t_{n+1} predicted with the old forces, for the velocity-dependent
             # terms (damping, friction): v_{n+1/2} alone would lag them by dt/2 (first order)
-            for i in range(n):
-                for k in range(3):
-                    v0[i, k] = v[i, k] + half * f[i, k] * inv_mass[i]
-                    w0[i, k] = w[i, k] + half * tq[i, k] * inv_inertia[i] if rot else w[i, k]
-            contact_forces(x, v0, w0, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
+            # (flags[F_VPRED] == 0: v_{n+1/2} itself, as LIGGGHTS does)
+            vf, wf = v, w
+            if flags[F_VPRED] != 0:
+                for i in range(n):
+                    for k in range(3):
+                        v0[i, k] = v[i, k] + half * f[i, k] * inv_mass[i]
+                        w0[i, k] = w[i, k] + half * tq[i, k] * inv_inertia[i] if rot else w[i, k]
+                vf, wf = v0, w0
+            contact_forces(x, vf, wf, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
                            cur_j, cur_xi, cur_j, cur_xi, tmp_j, tmp_xi, cur_w, cur_w, tmp_w,
                            1.0, 1.0, dt, fc, tc, stats_i, stats_f)
             cur_j, tmp_j = tmp_j, cur_j

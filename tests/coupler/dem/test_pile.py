@@ -2,7 +2,6 @@
 import numpy as np
 
 from coupler.dem.native.backend import NativeDEM
-from coupler.dem.properties import wall_material_index
 from coupler.dem.timestep import choose_step
 from coupler.scene import load_scene
 
@@ -11,7 +10,7 @@ def test_thousand_sphere_pile_settles():
     scene = load_scene("pile")
     assert scene.spheres.count == 1000 and scene.numerics.t_end == 0.6
     b = NativeDEM(scene)
-    dt = choose_step(scene, b.props, b.mass, wall_material_index(scene)).dt
+    dt = choose_step(scene).dt
     ke = []
     for _ in range(60):
         b.advance(0.01, int(np.ceil(0.01 / dt)))

@@ -7,7 +7,6 @@ import pytest
 
 from coupler.dem.contact_theory import effective_modulus, hertz_contact_time
 from coupler.dem.native.backend import NativeDEM
-from coupler.dem.properties import wall_material_index
 from coupler.dem.timestep import (UnresolvedContactError, UnresolvedContactWarning, check_observed, choose_step,
                                   p10_step)
 from coupler.scene import build_scene
@@ -21,7 +20,7 @@ def collision(numerics):
                      numerics={"t_end": 1e-3, **numerics})
     scene = build_scene(raw)
     b = NativeDEM(scene)
-    return scene, b, lambda s=scene: choose_step(s, b.props, b.mass, wall_material_index(s))
+    return scene, b, lambda s=scene: choose_step(s)
 
 
 def granite_tc(v=0.35):
@@ -68,8 +67,8 @@ def test_observed_faster_impact_triggers_the_guard():
     assert c.steps_per_contact == pytest.approx(granite_tc() / 5e-6)
     # 1000x the expected speed: the contact is 4x shorter and no longer resolved
     with pytest.raises(UnresolvedContactError):
-        check_observed(c, 350.0, scene, b.props, b.mass, wall_material_index(scene))
-    assert check_observed(c, 0.3, scene, b.props, b.mass, wall_material_index(scene)) is c
+        check_observed(c, 350.0, scene)
+    assert check_observed(c, 0.3, scene) is c
 
 
 def test_p10():
