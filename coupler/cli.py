@@ -27,11 +27,25 @@ def cmd_validate(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from .runner import run_scene
+    from .runner import liggghts_paths, run_scene
     from .scene import load_scene
     scene = load_scene(args.scene, args.overrides)
+    backend = args.dem or scene.dem.backend
+    if backend == "liggghts":
+        from .dem.liggghts import deck
+        from .dem.liggghts.supervise import needs_supervisor, run_supervised
+        from .scene import SceneError
+        found = deck.problems(scene)
+        if found:
+            raise SceneError(found, source=f"{scene.source} (liggghts backend)")
+        if needs_supervisor():
+            log_path, deck_path = liggghts_paths(scene, args.out)
+            return run_supervised([sys.executable, "-m", "coupler.cli", *sys.argv[1:]] if args.argv is None
+                                  else [sys.executable, "-m", "coupler.cli", *args.argv], log_path, deck_path)
     progress = False if args.no_progress else None
-    result = run_scene(scene, out_dir=args.out, backend_name=args.dem, progress=progress)
+    result = run_scene(scene, out_dir=args.out, backend_name=backend, progress=progress)
+    if result.rank != 0:
+        return 0
     st = result.step
     print(f"{scene.name}: {result.steps} steps of {st.dt:.4g} s ({st.source}; shortest contact {st.t_contact:.4g} s "
           f"= {st.steps_per_contact:.0f} steps at {st.v_close:.3g} m/s) in {result.wall_seconds:.2f} s wall")
@@ -73,7 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="validate and run a scene")
     _add_scene_args(p)
     p.add_argument("--out", default=None, help="output directory (default: the scene's output.directory)")
-    p.add_argument("--dem", choices=available_backends(), default=None, help="DEM backend (default: the scene's)")
+    p.add_argument("--dem", choices=["native", "liggghts"], default=None,
+                   help=f"DEM backend (default: the scene's; usable here: {', '.join(available_backends())})")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 
@@ -101,15 +116,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .dem import BackendUnavailable
     from .dem.timestep import UnresolvedContactError
     from .scene import SceneError
     args = build_parser().parse_args(argv)
+    args.argv = argv
     try:
         return int(args.func(args) or 0)
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
         return 2
-    except UnresolvedContactError as exc:
+    except (UnresolvedContactError, BackendUnavailable) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -24,7 +24,7 @@ from .scene import Scene
 @dataclass(frozen=True)
 class RunResult:
     """What a run did: output file (None if output was off), steps taken, the final step
-    choice, wall-clock seconds, and the final sphere state."""
+    choice, wall-clock seconds, the final sphere state, and this process's MPI rank."""
 
     output: Path | None
     steps: int
@@ -32,6 +32,7 @@ class RunResult:
     wall_seconds: float
     final: SphereState
     messages: tuple[str, ...]
+    rank: int = 0
 
 
 def _toml_text(raw: dict) -> str:
@@ -53,33 +54,49 @@ def _toml_text(raw: dict) -> str:
     return text
 
 
+def liggghts_paths(scene: Scene, out_dir: str | Path | None) -> tuple[Path, Path]:
+    """Where a liggghts run keeps its log and rendered deck (beside the output)."""
+    directory = Path(out_dir) if out_dir is not None else Path(scene.output.directory)
+    stem = scene.output.name or scene.name
+    return directory / f"{stem}.liggghts.log", directory / f"{stem}.liggghts.in"
+
+
 def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str | None = None,
-              progress: bool | None = None, log=print) -> RunResult:
+              progress: bool | None = None, log=print, comm=None) -> RunResult:
     """Run ``scene`` to its end time; returns a :class:`RunResult`.
 
     out_dir overrides ``output.directory``; backend_name overrides ``dem.backend``;
-    progress: True/False forces the progress bar on/off, None shows it on a terminal only."""
+    progress: True/False forces the progress bar on/off, None shows it on a terminal only;
+    comm: mpi4py communicator for LIGGGHTS. Under MPI only rank 0 writes and prints."""
     name = backend_name or scene.dem.backend
-    backend: DEMBackend = make_backend(name, scene)
     choice = choose_step(scene)
+    log_path, deck_path = liggghts_paths(scene, out_dir)
+    if name == "liggghts":
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+    backend: DEMBackend = make_backend(name, scene, dt=choice.dt, log_path=log_path, deck_path=deck_path, comm=comm)
+    rank = getattr(backend, "rank", 0)
+    if rank != 0:
+        def log(*_a, **_k):
+            return None
     messages = [choice.message] if choice.message else []
     for m in messages:
         log(m)
     writer = None
     path = None
-    if scene.output.enabled:
+    if scene.output.enabled and rank == 0:
         directory = Path(out_dir) if out_dir is not None else Path(scene.output.directory)
         path = directory / f"{scene.output.name or scene.name}.h5"
         attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": name, "dt": choice.dt,
                  "source": scene.source, "effects": ",".join(scene.plan.effects)}
-        writer = SphereWriter(path, backend.state(), attrs, _toml_text(scene.raw))
-        writer.write(backend.state(), backend.contact_stats(), backend.state().kinetic_energy())
+        st = backend.state()
+        writer = SphereWriter(path, st, attrs, _toml_text(scene.raw))
+        writer.write(st, backend.contact_stats(), st.kinetic_energy())
     t_end = scene.numerics.t_end
     interval = scene.output_interval
     frames = max(1, math.ceil(t_end / interval - 1e-9))
     steps = 0
     start = time.perf_counter()
-    bar = tqdm(total=frames, unit="frame", disable=(None if progress is None else not progress),
+    bar = tqdm(total=frames, unit="frame", disable=(rank != 0 or (None if progress is None else not progress)),
                desc=scene.name, leave=False)
     try:
         for k in range(frames):
@@ -89,9 +106,11 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
             nsub = max(1, math.ceil(span / choice.dt - 1e-9))
             backend.advance(span, nsub)
             steps += nsub
+            stats = backend.contact_stats()
             if writer is not None:
-                writer.write(backend.state(), backend.contact_stats(), backend.state().kinetic_energy())
-            new = check_observed(choice, backend.contact_stats().max_closing_speed, scene)
+                st = backend.state()
+                writer.write(st, stats, st.kinetic_energy())
+            new = check_observed(choice, stats.max_closing_speed, scene)
             if new is not choice:
                 if new.message:
                     messages.append(new.message)
@@ -107,4 +126,4 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
     final = backend.state()
     backend.close()
     return RunResult(output=path, steps=steps, step=choice, wall_seconds=wall, final=final,
-                     messages=tuple(messages))
+                     messages=tuple(messages), rank=rank)

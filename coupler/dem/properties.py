@@ -2,7 +2,7 @@
 
 Masses: sphere ``4/3 pi r^3 rho``; in 2D a disk of unit depth ``pi r^2 rho`` (kg per metre
 of depth: 2D forces are N/m). Moments of inertia: sphere ``2/5 m r^2``; disk ``1/2 m r^2``
-(``dem.inertia_2d = "sphere"`` gives 2/5, to match LIGGGHTS 3.8).
+(``dem.inertia_2d = "sphere"`` gives 2/5; LIGGGHTS 3.8 uses 1/2 for disks, measured).
 
 Pair values **[choice]**: E* and G* from the two compliances (a rigid wall has none);
 restitution and friction the mean of the two materials, linear stiffness their harmonic

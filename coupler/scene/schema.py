@@ -141,8 +141,8 @@ class DEMSpec:
     damping_model: "calibrated" (the damper is solved so that the clamped law returns the
     requested restitution exactly) or "tsuji" (the closed-form coefficient LIGGGHTS uses).
     clamp_normal_force: no pull while separating (SPEC [choice]); LIGGGHTS' default is off.
-    inertia_2d: "disk" (1/2 m r^2, the project's 2D physics) or "sphere" (2/5 m r^2, what
-    LIGGGHTS 3.8 uses for disks).
+    inertia_2d: "disk" (1/2 m r^2, the project's 2D physics and what LIGGGHTS 3.8 uses,
+    measured) or "sphere" (2/5 m r^2).
     skin: neighbour-list skin (m); default 0.3 x the mean radius.
     force_velocity: the velocity velocity Verlet hands to damping and friction:
     "predicted" (v_{n+1/2} + dt/2 a_n, second order; default) or "half_step" (v_{n+1/2},

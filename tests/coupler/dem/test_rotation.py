@@ -1,7 +1,7 @@
 """Rotation and friction against closed forms.
 
 - A torque T spins a free sphere up at T/I: I = 2/5 m r^2 (sphere), 1/2 m r^2 (disk of unit
-  depth), or 2/5 m r^2 for a disk with dem.inertia_2d = "sphere" (what LIGGGHTS 3.8 does).
+  depth, as LIGGGHTS 3.8), or 2/5 m r^2 for a disk with dem.inertia_2d = "sphere".
 - A sphere sliding without spin on a plane under gravity and Coulomb friction rolls without
   slipping after t = 2 v0 / (7 mu g) at v = 5/7 v0 (sphere) or v = 2/3 v0 (disk).
 """

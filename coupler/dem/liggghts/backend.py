@@ -1,0 +1,150 @@
+"""The LIGGGHTS backend: the DEM interface on LIGGGHTS 3.8, in-process, on an mpi4py communicator.
+
+Per exchange (``set_external`` then ``advance``): the external force and torque are
+written into the per-atom arrays of ``fix couple/lb/onetoone`` (``dragforce``,
+``hdtorque``), mapped by atom id; because ``run N pre no`` starts with a half kick using the
+forces of the previous step, the change of external load is also added into ``atom->f`` and
+``atom->torque`` first, so the first half kick sees the new load. A change of step size
+needs LIGGGHTS' setup (``pre yes``), which recomputes the forces itself. The state is
+gathered ordered by id on every rank.
+"""
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ...scene import Scene, SceneError
+from ..backend import ContactStats, DEMBackend, SphereState
+from ..native.kernels import P_ESTAR, P_C
+from ..properties import inertia_factor, law_code, pair_table
+from ..restitution import LAW_HERTZ
+from . import deck
+from .library import Liggghts
+from .supervise import write_deck
+
+
+class LiggghtsDEM(DEMBackend):
+    """LIGGGHTS running a scene's spheres and walls (see module doc)."""
+
+    name = "liggghts"
+
+    def __init__(self, scene: Scene, comm=None, log_path: str | Path | None = None, dt: float | None = None,
+                 deck_path: str | Path | None = None):
+        found = deck.problems(scene)
+        if found:
+            raise SceneError(found, source=f"{scene.source} (liggghts backend)")
+        from ..timestep import choose_step
+        self.scene = scene
+        self.dt = float(dt) if dt is not None else choose_step(scene).dt
+        if log_path is None:
+            log_path = Path(tempfile.mkdtemp(prefix="liggghts-")) / "log.liggghts"
+        self.log_path = Path(log_path)
+        self.deck = deck.commands(scene, self.dt)
+        self.engine = Liggghts(self.log_path, comm=comm)
+        self.comm = self.engine.comm
+        self.rank = self.comm.Get_rank()
+        if deck_path is not None and self.rank == 0:
+            write_deck(Path(deck_path), self.deck)
+        for cmd, key in self.deck:
+            self.engine.command(cmd, key)
+        n = scene.spheres.count
+        if self.engine.natoms() != n:
+            raise RuntimeError(f"LIGGGHTS holds {self.engine.natoms()} atoms, the scene {n} (see {self.log_path})")
+        self.radius = self.engine.gather("radius", 1)
+        self.mass = self.engine.gather("rmass", 1)
+        self.inertia = inertia_factor(scene.dimension, scene.dem.inertia_2d) * self.mass * self.radius ** 2
+        self.f_ext = np.zeros((n, 3))
+        self.t_ext = np.zeros((n, 3))
+        self._applied_f = np.zeros((n, 3))
+        self._applied_t = np.zeros((n, 3))
+        self._time = 0.0
+        self._props = pair_table(scene)
+        self._state: SphereState | None = None
+
+    @property
+    def count(self) -> int:
+        return self.scene.spheres.count
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    def set_external(self, force: np.ndarray, torque: np.ndarray | None = None) -> None:
+        self.f_ext[:, :] = force
+        self.t_ext[:, :] = 0.0 if torque is None else torque
+
+    def _write_external(self, correct_half_kick: bool) -> None:
+        ids = self.engine.local_ids()
+        if len(ids) == 0:
+            return
+        drag = self.engine.fix_vectors("dragforce")
+        torque = self.engine.fix_vectors("hdtorque")
+        drag[:, :] = self.f_ext[ids]
+        torque[:, :] = self.t_ext[ids]
+        if correct_half_kick:
+            f = self.engine.local_vectors("f")
+            t = self.engine.local_vectors("torque")
+            f[:, :] += (self.f_ext - self._applied_f)[ids]
+            t[:, :] += (self.t_ext - self._applied_t)[ids]
+        self._applied_f[:, :] = self.f_ext
+        self._applied_t[:, :] = self.t_ext
+
+    def advance(self, span: float, substeps: int) -> None:
+        if substeps <= 0 or not span > 0.0:
+            raise ValueError(f"advance needs span > 0 and substeps > 0 (got {span}, {substeps})")
+        dt = span / substeps
+        if abs(dt - self.dt) > 1e-12 * self.dt:
+            self.dt = dt
+            self.engine.command(f"timestep {dt!r}", "numerics.dt")
+            self._write_external(correct_half_kick=False)
+            self.engine.command(f"run {int(substeps)}", "numerics")
+        else:
+            self._write_external(correct_half_kick=True)
+            self.engine.command(f"run {int(substeps)} pre no post no", "numerics")
+        self._time += span
+        self._state = None
+
+    def state(self) -> SphereState:
+        if self._state is None:
+            e = self.engine
+            self._state = SphereState(time=self._time, ids=np.arange(1, self.count + 1), position=e.gather("x", 3),
+                                      velocity=e.gather("v", 3), omega=e.gather("omega", 3), force=e.gather("f", 3),
+                                      radius=self.radius.copy(), mass=self.mass.copy(), inertia=self.inertia.copy())
+        return self._state
+
+    def contact_stats(self) -> ContactStats:
+        """From the sampled state (LIGGGHTS keeps no such record): contacts, overlap and
+        closing speed at this instant, elastic energy from the law."""
+        st = self.state()
+        s = self.scene
+        x, r = st.position, st.radius
+        pairs = cKDTree(x).query_pairs(2 * float(r.max()), output_type="ndarray") if self.count > 1 else np.zeros((0, 2), int)
+        i, j = (pairs[:, 0], pairs[:, 1]) if len(pairs) else (np.zeros(0, int), np.zeros(0, int))
+        d = np.linalg.norm(x[i] - x[j], axis=1)
+        delta = r[i] + r[j] - d
+        inside = delta > 0
+        i, j, delta, d = i[inside], j[inside], delta[inside], d[inside]
+        R_star = r[i] * r[j] / (r[i] + r[j])
+        e = (x[i] - x[j]) / d[:, None] if len(d) else np.zeros((0, 3))
+        closing = -np.sum((st.velocity[i] - st.velocity[j]) * e, axis=1)
+        mat = s.spheres.material
+        if law_code(s) == LAW_HERTZ:
+            energy = 8.0 / 15.0 * self._props[mat[i], mat[j], P_ESTAR] * np.sqrt(R_star * delta) * delta ** 2
+        else:
+            energy = 0.5 * self._props[mat[i], mat[j], P_C] * delta ** 2
+        nw = 0
+        for k in range(s.walls.count):
+            gap = r - (x - s.walls.point[k]) @ s.walls.normal[k]
+            nw += int((gap > 0).sum())
+        return ContactStats(n_pairs=int(len(delta)), n_walls=nw,
+                            max_overlap_ratio=float((delta / R_star).max()) if len(delta) else 0.0,
+                            max_closing_speed=float(max(closing.max(), 0.0)) if len(closing) else 0.0,
+                            elastic_energy=float(energy.sum()))
+
+    def close(self) -> None:
+        if getattr(self, "engine", None) is not None:
+            self.engine.close()
+            self.engine = None

@@ -1,0 +1,206 @@
+"""The LIGGGHTS input deck of a scene, rendered from the templates in ``liggghts_inputs/``.
+
+Every value is checked here, in Python, before it becomes a command (LIGGGHTS ends the
+process on its own errors): :func:`problems` lists what the scene asks that LIGGGHTS cannot
+do, with the scene key. Each rendered command carries the scene key it came from, for the
+report when LIGGGHTS fails anyway.
+
+Mapping of the project's physics onto LIGGGHTS 3.8:
+
+- atom types = the scene's materials (1-based), plus one type for rigid walls (Young's
+  modulus 1e30 Pa: compliance 1e-30, i.e. rigid to round-off);
+- damping: LIGGGHTS' damper is ``2 sqrt(5/6) beta sqrt(S_n m*)`` with
+  ``beta = -ln e'/sqrt(ln^2 e' + pi^2)``; the restitution e' handed to it is the one whose
+  beta reproduces the native coefficient (``coef = 2 sqrt(5/6) beta``), so both backends
+  run the same damper whatever ``dem.damping_model`` says; e' must lie in (0.05, 1];
+- the clamp F_n >= 0 is ``limitForce on``; no ``tangential_friction`` effect is
+  ``coefficientFriction 0`` with ``tangential_damping off``;
+- the linear law is ``hooke/stiffness`` with k_t = 2/7 k_n and gamma per unit effective
+  mass, which needs one effective mass per type pair (one radius per material, no walls);
+- walls must be axis-aligned planes (LIGGGHTS ``primitive`` walls);
+- 2D: ``dimension 2``, periodic thin z, ``fix enforce2d``; LIGGGHTS 3.8's ``fix
+  nve/sphere`` gives disks 1/2 m r^2 (measured by spin-up, and so in its source; the
+  project's notes had guessed 2/5), the native default;
+- the box is shrink-wrapped with the domain as its minimum (``boundary m``), so no sphere
+  is ever lost (a lost atom would break the id order).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from string import Template
+
+import numpy as np
+
+from ...scene import Scene
+from ..native.kernels import P_C, P_DAMP, P_MU
+from ..properties import law_code, pair_table, scene_masses
+from ..restitution import LAW_HERTZ, LAW_LINEAR
+
+TEMPLATES = Path(__file__).resolve().parents[3] / "liggghts_inputs"
+RIGID_E = 1.0e30
+SQRT_5_6 = math.sqrt(5.0 / 6.0)
+
+
+def template(name: str) -> Template:
+    """A template of ``liggghts_inputs/``."""
+    return Template((TEMPLATES / name).read_text())
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def liggghts_restitution(coef: float) -> float:
+    """The coefficientRestitution whose Tsuji beta gives the damper ``coef``; 1 for none."""
+    if coef <= 0.0:
+        return 1.0
+    beta = coef / (2.0 * SQRT_5_6)
+    if beta >= 1.0:
+        return 0.0
+    return math.exp(-math.pi * beta / math.sqrt(1.0 - beta * beta))
+
+
+def _axis(normal: np.ndarray) -> int | None:
+    nz = np.flatnonzero(np.abs(normal) > 1e-12)
+    return int(nz[0]) if len(nz) == 1 else None
+
+
+def problems(scene: Scene) -> list[tuple[str, str]]:
+    """What in the scene LIGGGHTS 3.8 cannot run, as (key path, reason)."""
+    out: list[tuple[str, str]] = []
+    if scene.dem.integrator != "verlet":
+        out.append(("dem.integrator", "LIGGGHTS integrates with velocity Verlet only (set \"verlet\")"))
+    if scene.dimension == 2 and scene.dem.inertia_2d != "disk":
+        out.append(("dem.inertia_2d", "LIGGGHTS 3.8 gives disks 1/2 m r^2 (fix nve/sphere in 2D): set \"disk\""))
+    if scene.spheres.fixed.any():
+        k = int(np.flatnonzero(scene.spheres.fixed)[0])
+        out.append((f"{scene.spheres.labels[k]}.fixed", "fixed spheres are not supported on the liggghts backend"))
+    if scene.plan.contact_law is None:
+        out.append(("effects", "the liggghts backend needs a contact law (hertz or linear)"))
+        return out
+    for k in range(scene.walls.count):
+        if _axis(scene.walls.normal[k]) is None:
+            out.append((f"walls[{k}].normal", "LIGGGHTS primitive walls must be axis-aligned planes"))
+    props = pair_table(scene)
+    m = len(scene.materials)
+    for a in range(m):
+        for b in range(m + 1):
+            coef = props[a, b, P_DAMP]
+            if coef > 0 and not 0.05 < liggghts_restitution(coef) <= 1.0:
+                name = scene.materials[a].name
+                out.append((f"materials.{name}.restitution",
+                            f"this damping (coefficient {coef:.3g}) needs a LIGGGHTS restitution below 0.05; raise "
+                            "restitution, or use dem.damping_model = \"tsuji\" / clamp_normal_force = false"))
+                break
+    if law_code(scene) == LAW_LINEAR:
+        if scene.plan.has("damping") or scene.plan.has("tangential_friction"):
+            mats = scene.spheres.material
+            for a in np.unique(mats):
+                if np.unique(scene.spheres.radius[mats == a]).size > 1:
+                    out.append((f"materials.{scene.materials[a].name}",
+                                "the linear law with damping on liggghts needs one radius per material"))
+            if scene.walls.count and scene.plan.has("damping"):
+                out.append(("walls", "the linear law with damping and walls is not representable on liggghts "
+                                     "(one gamma per type pair cannot serve both pair and wall masses)"))
+    return out
+
+
+def _matrix(values: np.ndarray) -> str:
+    return " ".join(_fmt(v) for v in values.ravel())
+
+
+def commands(scene: Scene, dt: float) -> list[tuple[str, str]]:
+    """The deck as (command, scene key) pairs; call :func:`problems` first."""
+    dim = scene.dimension
+    s = scene.spheres
+    mats = scene.materials
+    m = len(mats)
+    rigid = bool((scene.walls.material < 0).any())
+    ntypes = m + (1 if rigid else 0)
+    rmax = float(s.radius.max())
+    lo, hi = scene.lo.copy(), scene.hi.copy()
+    lo[:dim] -= rmax
+    hi[:dim] += rmax
+    if dim == 2:
+        lo[2], hi[2] = -2 * rmax, 2 * rmax
+    skin = scene.dem.skin if scene.dem.skin is not None else 0.3 * float(s.radius.mean())
+    cmds: list[tuple[str, str]] = []
+
+    def add(block: str, key: str) -> None:
+        for line in block.splitlines():
+            line = line.strip()
+            if line and not line.startswith("#"):
+                cmds.append((line, key))
+
+    add(template("box.in").substitute(
+        dimension=dim, boundary="m m m" if dim == 3 else "m m p", xlo=_fmt(lo[0]), xhi=_fmt(hi[0]), ylo=_fmt(lo[1]),
+        yhi=_fmt(hi[1]), zlo=_fmt(lo[2]), zhi=_fmt(hi[2]), ntypes=ntypes, skin=_fmt(skin)), "domain")
+    E = [mat.E for mat in mats if mat.E is not None]
+    flags = []
+    if law_code(scene) == LAW_HERTZ:
+        if max(E) > 1e9 or rigid:
+            flags.append("hard_particles yes")
+        if min(E) < 5e6:
+            flags.append("soft_particles yes")
+    add("\n".join(flags), "materials")
+
+    props = pair_table(scene)
+    idx = list(range(m)) + ([m] if rigid else [])  # type t+1 -> table index
+    pair = np.array([[props[a, b] if a < m else props[b, a] for b in idx] for a in idx])
+    friction = pair[:, :, P_MU] if scene.plan.has("tangential_friction") else np.zeros((ntypes, ntypes))
+    tdamp = "on" if scene.plan.has("damping") and scene.plan.has("tangential_friction") else "off"
+    limit = "on" if scene.dem.clamp_normal_force else "off"
+    if law_code(scene) == LAW_HERTZ:
+        model = "hertz"
+        youngs = [mat.E for mat in mats] + ([RIGID_E] if rigid else [])
+        poisson = [mat.nu for mat in mats] + ([0.25] if rigid else [])
+        rest = np.vectorize(liggghts_restitution)(pair[:, :, P_DAMP]) if scene.plan.has("damping") \
+            else np.ones((ntypes, ntypes))
+        add(template("pair_hertz.in").substitute(
+            youngs=" ".join(_fmt(e) for e in youngs), poisson=" ".join(_fmt(v) for v in poisson), ntypes=ntypes,
+            restitution=_matrix(rest), friction=_matrix(friction), tangential_damping=tdamp, limit_force=limit),
+            "materials")
+    else:
+        model = "hooke/stiffness"
+        kn = pair[:, :, P_C]
+        mass = scene_masses(scene)
+        mstar = np.ones((ntypes, ntypes))
+        for a in range(m):
+            for b in range(m):
+                ma = mass[s.material == a]
+                mb = mass[s.material == b]
+                if len(ma) and len(mb):
+                    mstar[a, b] = ma[0] * mb[0] / (ma[0] + mb[0])
+        coef = pair[:, :, P_DAMP] if scene.plan.has("damping") else np.zeros((ntypes, ntypes))
+        gamman = coef * np.sqrt(kn / mstar)
+        gammat = coef * np.sqrt(2.0 / 7.0 * kn / mstar)
+        add(template("pair_hooke.in").substitute(
+            ntypes=ntypes, kn=_matrix(kn), kt=_matrix(2.0 / 7.0 * kn), gamman=_matrix(gamman), gammat=_matrix(gammat),
+            friction=_matrix(friction), tangential_damping=tdamp, limit_force=limit), "materials")
+
+    wall_t = template("wall.in")
+    for k in range(scene.walls.count):
+        axis = _axis(scene.walls.normal[k])
+        wtype = (m + 1) if scene.walls.material[k] < 0 else int(scene.walls.material[k]) + 1
+        add(wall_t.substitute(index=k, model=model, tangential_damping=tdamp, limit_force=limit, type=wtype,
+                              plane="xyz"[axis] + "plane", position=_fmt(scene.walls.point[k, axis])), f"walls[{k}]")
+
+    sph_t = template("sphere.in")
+    density = [mats[a].density for a in s.material]
+    for i in range(s.count):
+        x, v, w = s.position[i], s.velocity[i], s.omega[i]
+        add(sph_t.substitute(type=int(s.material[i]) + 1, x=_fmt(x[0]), y=_fmt(x[1]), z=_fmt(x[2]), id=i + 1,
+                             diameter=_fmt(2 * s.radius[i]), density=_fmt(density[i]), vx=_fmt(v[0]), vy=_fmt(v[1]),
+                             vz=_fmt(v[2]), wx=_fmt(w[0]), wy=_fmt(w[1]), wz=_fmt(w[2])), s.labels[i])
+
+    g = scene.gravity
+    gn = float(np.linalg.norm(g))
+    gravity = ""
+    if scene.plan.has("gravity") and gn > 0:
+        gravity = f"fix gravity all gravity {_fmt(gn)} vector {_fmt(g[0] / gn)} {_fmt(g[1] / gn)} {_fmt(g[2] / gn)}"
+    integrator = "nve/sphere" if scene.plan.has("rotation") else "nve"
+    add(template("run.in").substitute(gravity=gravity, integrator=integrator,
+                                      enforce2d="fix planar all enforce2d" if dim == 2 else "", dt=_fmt(dt)),
+        "numerics")
+    return cmds

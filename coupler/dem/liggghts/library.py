@@ -1,0 +1,164 @@
+"""ctypes binding of the LIGGGHTS 3.8 library (``library.h``): everything ctypes lives here.
+
+Facts this relies on (``shared/notes/LIGGGHTS.md``): ``lammps_open`` takes an mpi4py
+communicator as a pointer (OpenMPI's MPI_Comm is a pointer); ``lammps_gather_atoms``
+returns all atoms ordered by id on every rank (needs ``atom_modify map array`` and ids
+1..N); per-atom arrays from ``lammps_extract_*`` are in LOCAL order and may move after a
+run; LIGGGHTS ends the process (``exit(1)``) on most errors, so :func:`on_fatal_exit`
+ends the process on most errors: commands are echoed into the log, and
+:func:`fatal_report` turns the log into a message for whoever supervises the process.
+"""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+from pathlib import Path
+
+import numpy as np
+
+_LIB: ctypes.CDLL | None = None
+_NAMES = ("libliggghts.so.3", "libliggghts.so")
+
+
+def load() -> ctypes.CDLL:
+    """Load libliggghts once (RTLD_GLOBAL: it needs MPI's symbols)."""
+    global _LIB
+    if _LIB is not None:
+        return _LIB
+    errors = []
+    for name in (*_NAMES, ctypes.util.find_library("liggghts")):
+        if not name:
+            continue
+        try:
+            lib = ctypes.CDLL(name, mode=ctypes.RTLD_GLOBAL)
+            break
+        except OSError as exc:
+            errors.append(str(exc))
+    else:
+        raise OSError("LIGGGHTS library not found (apt-get install liggghts): " + "; ".join(errors))
+    vp, cp, ci = ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int
+    lib.lammps_open.argtypes = [ci, ctypes.POINTER(cp), vp, ctypes.POINTER(vp)]
+    lib.lammps_open.restype = None
+    lib.lammps_close.argtypes = [vp]
+    lib.lammps_command.argtypes = [vp, cp]
+    lib.lammps_command.restype = cp
+    lib.lammps_extract_atom.argtypes = [vp, cp]
+    lib.lammps_extract_atom.restype = vp
+    lib.lammps_extract_global.argtypes = [vp, cp]
+    lib.lammps_extract_global.restype = vp
+    lib.lammps_extract_fix.argtypes = [vp, cp, ci, ci, ci, ci]
+    lib.lammps_extract_fix.restype = vp
+    lib.lammps_get_natoms.argtypes = [vp]
+    lib.lammps_get_natoms.restype = ci
+    lib.lammps_gather_atoms.argtypes = [vp, cp, ci, ci, vp]
+    lib.lammps_gather_atoms.restype = None
+    _LIB = lib
+    return lib
+
+
+def available() -> bool:
+    """True when the LIGGGHTS library and mpi4py can be loaded."""
+    try:
+        load()
+        import mpi4py  # noqa: F401
+    except (OSError, ImportError):
+        return False
+    return True
+
+
+def fatal_report(log_path: Path, deck: list[tuple[str, str]] | None = None) -> str:
+    """What to tell the user after LIGGGHTS has ended a process: its ERROR line, the last
+    command it read (the log echoes them) and the scene key that command came from."""
+    try:
+        text = Path(log_path).read_text(errors="replace").splitlines()
+    except OSError:
+        text = []
+    where = [k for k, ln in enumerate(text) if "ERROR" in ln]
+    lines = ["LIGGGHTS stopped the run: " + (text[where[-1]].strip() if where else "(no ERROR line in its log)")]
+    if where:
+        before = [ln.strip() for ln in text[: where[-1]] if ln.strip()]
+        keys = {cmd: key for cmd, key in (deck or [])}
+        for ln in reversed(before):
+            if ln in keys or ln.split()[0] in ("run", "fix", "pair_style", "create_atoms", "set", "timestep"):
+                lines.append(f"  last command: {ln}")
+                if keys.get(ln):
+                    lines.append(f"  it came from scene key: {keys[ln]}")
+                break
+    lines.append(f"  log: {log_path}")
+    return "\n".join(lines)
+
+
+class Liggghts:
+    """One LIGGGHTS instance on an mpi4py communicator, with a log file."""
+
+    def __init__(self, log_path: Path, comm=None):
+        from mpi4py import MPI
+        self.lib = load()
+        self.comm = comm if comm is not None else MPI.COMM_WORLD
+        self.log_path = Path(log_path)
+        args = [b"liggghts", b"-log", str(self.log_path).encode(), b"-screen", b"none", b"-echo", b"log"]
+        argv = (ctypes.c_char_p * len(args))(*args)
+        handle = ctypes.c_void_p()
+        comm_ptr = ctypes.c_void_p.from_address(MPI._addressof(self.comm))
+        self.lib.lammps_open(len(args), argv, comm_ptr, ctypes.byref(handle))
+        self.handle = handle
+
+    def command(self, text: str, key: str = "") -> None:
+        """Send one command (``key``: the scene key it came from, kept by the caller's deck)."""
+        self.lib.lammps_command(self.handle, text.encode())
+
+    def natoms(self) -> int:
+        return int(self.lib.lammps_get_natoms(self.handle))
+
+    def nlocal(self) -> int:
+        p = self.lib.lammps_extract_global(self.handle, b"nlocal")
+        return int(ctypes.cast(p, ctypes.POINTER(ctypes.c_int))[0])
+
+    def gather(self, name: str, comps: int, integer: bool = False) -> np.ndarray:
+        """All atoms' ``name`` (x, v, omega, f, radius, rmass, id), ordered by id."""
+        n = self.natoms()
+        if integer:
+            buf = (ctypes.c_int * (n * comps))()
+            self.lib.lammps_gather_atoms(self.handle, name.encode(), 0, comps, buf)
+            out = np.frombuffer(buf, dtype=np.int32).astype(np.int64)
+        else:
+            buf = (ctypes.c_double * (n * comps))()
+            self.lib.lammps_gather_atoms(self.handle, name.encode(), 1, comps, buf)
+            out = np.frombuffer(buf, dtype=np.float64).copy()
+        return out.reshape(n, comps) if comps > 1 else out
+
+    def local_ids(self) -> np.ndarray:
+        """Ids of this rank's atoms, in local order (0-based: id - 1)."""
+        n = self.nlocal()
+        p = self.lib.lammps_extract_atom(self.handle, b"tag")
+        if not p:
+            p = self.lib.lammps_extract_atom(self.handle, b"id")
+        arr = np.ctypeslib.as_array(ctypes.cast(p, ctypes.POINTER(ctypes.c_int)), shape=(n,))
+        return arr.astype(np.int64) - 1
+
+    def local_vectors(self, name: str) -> np.ndarray:
+        """View (nlocal, 3) of a per-atom double** array (f, torque, x, v, omega)."""
+        n = self.nlocal()
+        p = self.lib.lammps_extract_atom(self.handle, name.encode())
+        return _rows(p, n)
+
+    def fix_vectors(self, fix_id: str) -> np.ndarray:
+        """View (nlocal, 3) of a fix's per-atom array (style 1 = per-atom, type 2 = array)."""
+        n = self.nlocal()
+        p = self.lib.lammps_extract_fix(self.handle, fix_id.encode(), 1, 2, 0, 0)
+        if not p:
+            raise RuntimeError(f"LIGGGHTS has no per-atom array of fix {fix_id!r}")
+        return _rows(p, n)
+
+    def close(self) -> None:
+        if self.handle:
+            self.lib.lammps_close(self.handle)
+            self.handle = None
+
+
+def _rows(p: int, n: int) -> np.ndarray:
+    """A double** of n rows of 3, as an (n, 3) view of the contiguous block behind it."""
+    if n == 0:
+        return np.zeros((0, 3))
+    rows = ctypes.cast(p, ctypes.POINTER(ctypes.POINTER(ctypes.c_double)))
+    return np.ctypeslib.as_array(rows[0], shape=(n, 3))
