@@ -11,7 +11,11 @@ Layout of ``<name>.h5`` (every dataset grows by one frame a write; SI units)::
     /spheres/position       (T, N, 3) m
     /spheres/velocity       (T, N, 3) m/s
     /spheres/omega          (T, N, 3) rad/s
-    /spheres/force          (T, N, 3) N (N/m in 2D): contacts + external + gravity
+    /spheres/force          (T, N, 3) N (N/m in 2D): contacts + external + gravity at the
+                                      last force evaluation (predictor-corrector: the step's
+                                      midpoint)
+    /spheres/orientation    (T, N, 4) unit quaternion (s, x, y, z) from the start (native
+                                      backend only; not in the XDMF)
     /contacts/time          (T,)      s
     /contacts/n_pairs       (T,)      sphere-sphere contacts
     /contacts/n_walls       (T,)      sphere-wall contacts
@@ -60,6 +64,10 @@ class SphereWriter:
         for name in _VEC_FIELDS:
             g.create_dataset(name, shape=(0, self.n, 3), maxshape=(None, self.n, 3), dtype="f8",
                              chunks=(chunk_rows, self.n, 3) if self.n else None)
+        self.has_orientation = state.orientation is not None
+        if self.has_orientation:
+            g.create_dataset("orientation", shape=(0, self.n, 4), maxshape=(None, self.n, 4), dtype="f8",
+                             chunks=(chunk_rows, self.n, 4) if self.n else None)
         c = self.file.create_group("contacts")
         c.create_dataset("time", shape=(0,), maxshape=(None,), dtype="f8")
         for name in _CONTACT_FIELDS:
@@ -75,6 +83,9 @@ class SphereWriter:
             ds = g[name]
             ds.resize((k + 1, self.n, 3))
             ds[k] = getattr(state, name)
+        if self.has_orientation:
+            g["orientation"].resize((k + 1, self.n, 4))
+            g["orientation"][k] = state.orientation
         c = self.file["contacts"]
         values = {"n_pairs": stats.n_pairs, "n_walls": stats.n_walls, "max_overlap": stats.max_overlap_ratio,
                   "max_closing_speed": stats.max_closing_speed, "elastic_energy": stats.elastic_energy,

@@ -25,7 +25,9 @@ class SphereState:
 
     position, velocity, omega, force (N,3): m, m/s, rad/s, N (force: the total of contacts,
     external load and gravity at the last force evaluation); radius (m), mass (kg), moment
-    of inertia (kg m^2): (N,). Fixed spheres have zero velocity."""
+    of inertia (kg m^2): (N,). orientation (N, 4): unit quaternions (s, x, y, z) from the
+    start, where the backend keeps one (native; None on LIGGGHTS). Fixed spheres have zero
+    velocity."""
 
     time: float
     ids: np.ndarray
@@ -36,6 +38,7 @@ class SphereState:
     radius: np.ndarray
     mass: np.ndarray
     inertia: np.ndarray
+    orientation: np.ndarray | None = None
 
     def kinetic_energy(self) -> float:
         """Translational plus rotational kinetic energy (J; J/m in 2D)."""

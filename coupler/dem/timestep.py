@@ -153,4 +153,9 @@ def check_observed(choice: StepChoice, observed_speed: float, scene: Scene) -> S
     if observed_speed <= choice.v_close:
         return choice
     v = observed_speed * 1.2
-    return resolve(choice.dt, _contact_time(scene, v), v, scene, choice.source)
+    new = resolve(choice.dt, _contact_time(scene, v), v, scene, choice.source)
+    if new is not choice and new.message:
+        new = StepChoice(new.dt, new.t_contact, new.v_close, new.steps_per_contact, new.source,
+                         f"a contact closed at {observed_speed:.3g} m/s, faster than the {choice.v_close:.3g} m/s "
+                         f"the step was chosen for; the output interval just run was under-resolved. " + new.message)
+    return new

@@ -53,6 +53,38 @@ def spheres_in_domain(scene: Scene) -> list[tuple[str, str]]:
     return problems
 
 
+def spheres_clear_of_walls(scene: Scene, tolerance: float) -> list[tuple[str, str]]:
+    """Every sphere is on the inner side of every wall, overlapping it by at most
+    ``tolerance`` x its radius; no two walls are the same plane."""
+    s, w = scene.spheres, scene.walls
+    problems = []
+    for k in range(w.count):
+        dist = (s.position - w.point[k]) @ w.normal[k]
+        bad = np.flatnonzero(dist < s.radius * (1.0 - tolerance))
+        for i in bad[:5]:
+            where = "behind" if dist[i] < 0 else "overlapping"
+            problems.append((s.labels[i], f"is {where} wall {k} (centre {dist[i]:.4g} m from the plane, "
+                                          f"radius {s.radius[i]:g} m)"))
+        if len(bad) > 5:
+            problems.append(("spheres", f"... and {len(bad) - 5} more spheres through wall {k}"))
+        for j in range(k):
+            same = np.allclose(w.normal[k], w.normal[j]) and abs((w.point[k] - w.point[j]) @ w.normal[k]) < 1e-12
+            if same:
+                problems.append(("walls", f"walls {j} and {k} are the same plane (domain.walls adds the box faces "
+                                          "already): their contacts would add up"))
+    return problems
+
+
+def spin_needs_rotation(scene: Scene) -> list[tuple[str, str]]:
+    """An initial spin is only meaningful when rotation is integrated."""
+    if scene.plan.has("rotation"):
+        return []
+    spinning = np.flatnonzero(np.abs(scene.spheres.omega).sum(axis=1) > 0)
+    return [(f"{scene.spheres.labels[i]}.omega", "an initial spin needs the \"rotation\" effect (without it omega "
+                                                 "would stay fixed and drive the friction forever)")
+            for i in spinning[:5]]
+
+
 def initial_overlaps(scene: Scene, tolerance: float) -> list[tuple[str, str]]:
     """No two spheres overlap by more than ``tolerance`` x the smaller radius at t = 0."""
     s = scene.spheres
@@ -80,6 +112,6 @@ def numerics_consistent(scene: Scene) -> list[tuple[str, str]]:
 
 def scene_problems(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
     """All whole-scene checks."""
-    from .load import OVERLAP_TOLERANCE
-    return (effect_inputs(scene, spec) + spheres_in_domain(scene) +
-            initial_overlaps(scene, OVERLAP_TOLERANCE) + numerics_consistent(scene))
+    tol = scene.numerics.overlap_tolerance
+    return (effect_inputs(scene, spec) + spheres_in_domain(scene) + spheres_clear_of_walls(scene, tol)
+            + spin_needs_rotation(scene) + initial_overlaps(scene, tol) + numerics_consistent(scene))

@@ -20,9 +20,6 @@ from .model import Material, Scene, SceneError, Spheres, Walls
 from .packs import PackError, find_overlaps, lattice_pack, random_pack
 from .schema import SceneSpec
 
-#: An initial overlap above this fraction of the smaller radius is an error.
-OVERLAP_TOLERANCE = 1e-3
-
 
 def builtin_scenes() -> list[str]:
     """Names of the scenes shipped with the package."""

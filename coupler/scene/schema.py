@@ -147,6 +147,9 @@ class DEMSpec:
     force_velocity: the velocity velocity Verlet hands to damping and friction:
     "predicted" (v_{n+1/2} + dt/2 a_n, second order; default) or "half_step" (v_{n+1/2},
     first order, what LIGGGHTS does).
+    tangential_model: "coulomb" (the whole tangential force, spring and damper, is limited
+    to mu |F_n|; default) or "liggghts" (only the spring is limited, the damper is added while
+    sticking: LIGGGHTS 3.8's model, which can exceed mu |F_n| at high slip speeds).
     backend: "native" or "liggghts".
     """
 
@@ -156,6 +159,7 @@ class DEMSpec:
     inertia_2d: Literal["disk", "sphere"] = "disk"
     skin: Optional[Positive] = None
     force_velocity: Literal["predicted", "half_step"] = "predicted"
+    tangential_model: Literal["coulomb", "liggghts"] = "coulomb"
     backend: Literal["native", "liggghts"] = "native"
 
 
@@ -171,6 +175,8 @@ class NumericsSpec:
     max_closing_speed (m/s): the fastest closing speed to resolve; default from the initial
     velocities plus free fall across the domain.
     output_interval: time between output frames; default t_end / 100.
+    overlap_tolerance: largest initial overlap (sphere-sphere or sphere-wall) accepted, as a
+    fraction of the (smaller) radius; default 0.01 (a resting pack starts overlapping a little).
     """
 
     t_end: Positive
@@ -181,6 +187,7 @@ class NumericsSpec:
     unresolved: Literal["reduce", "refuse", "warn"] = "reduce"
     max_closing_speed: Optional[Positive] = None
     output_interval: Optional[Positive] = None
+    overlap_tolerance: Annotated[float, Strict(), Field(ge=0.0, lt=1.0)] = 0.01
 
 
 @dataclass(config=_CONFIG)

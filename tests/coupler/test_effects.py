@@ -16,7 +16,8 @@ OPTIONAL = ["gravity", "damping", "tangential_friction", "rotation", "walls"]
 
 
 def run(effects):
-    spheres = [sphere([-0.0101, 0.008, 0.0], [1.0, 0.0, 0.0], radius=0.01, material="m", omega=[0, 0, 30.0]),
+    spin = {"omega": [0, 0, 30.0]} if "rotation" in effects else {}
+    spheres = [sphere([-0.0101, 0.008, 0.0], [1.0, 0.0, 0.0], radius=0.01, material="m", **spin),
                sphere([0.0101, 0.0, 0.0], [-1.0, 0.0, 0.0], radius=0.01, material="m")]
     raw = scene_dict(effects=effects, materials=MAT, spheres=spheres)
     raw["domain"] = {"lo": [-0.2, -0.011, -0.2], "hi": [0.2, 0.2, 0.2]}

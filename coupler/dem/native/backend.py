@@ -36,6 +36,8 @@ class NativeDEM(DEMBackend):
         self.w[s.fixed] = 0.0
         if dim == 2:
             self.w[:, :2] = 0.0
+        self.q = np.zeros((n, 4))
+        self.q[:, 0] = 1.0  # orientation (s, x, y, z), output only
         self.mat = s.material.astype(np.int64).copy()
         self.props = pair_table(scene)
         self.flags = np.zeros(K.N_FLAGS, dtype=np.int64)
@@ -48,6 +50,7 @@ class NativeDEM(DEMBackend):
         self.flags[K.F_DIM] = dim
         self.flags[K.F_GRAV] = plan.has("gravity")
         self.flags[K.F_VPRED] = scene.dem.force_velocity == "predicted"
+        self.flags[K.F_TTOTAL] = scene.dem.tangential_model == "coulomb"
         self.scheme = SCHEMES[scene.dem.integrator]
         self.gravity = scene.gravity.astype(float).copy()
         self.wall_p = np.ascontiguousarray(scene.walls.point, dtype=float).reshape(-1, 3)
@@ -59,7 +62,9 @@ class NativeDEM(DEMBackend):
         self.t_ext = np.zeros((n, 3))
         self.fc = np.zeros((n, 3))
         self.tc = np.zeros((n, 3))
-        self.hist = [(np.full((n, K.MAXC), -1, dtype=np.int64), np.zeros((n, K.MAXC, 3))) for _ in range(3)]
+        ratio = float(self.radius.max() / self.radius.min()) if n else 1.0
+        self.maxc = K.max_contacts(ratio, dim, n)
+        self.hist = [(np.full((n, self.maxc), -1, dtype=np.int64), np.zeros((n, self.maxc, 3))) for _ in range(3)]
         self.whist = [np.zeros((n, nw, 3)) for _ in range(3)]
         self.stats_i = np.zeros(K.N_STATS_I, dtype=np.int64)
         self.stats_f = np.zeros(K.N_STATS_F)
@@ -92,17 +97,18 @@ class NativeDEM(DEMBackend):
         (aj, axi), (bj, bxi), (cj, cxi) = self.hist
         wa, wb, wc = self.whist
         self.nbr_start, self.nbr_idx = K.advance(
-            self.scheme, int(substeps), float(dt), self.x, self.v, self.w, self.fc, self.tc, self.f_ext, self.t_ext,
+            self.scheme, int(substeps), float(dt), self.x, self.v, self.w, self.q, self.fc, self.tc, self.f_ext, self.t_ext,
             self.gravity, self.mass, self.inv_mass, self.inv_inertia, self.radius, self.mat, self.props, self.flags,
             self.wall_p, self.wall_n, self.wall_m, self.nbr_start, self.nbr_idx, self.x_ref, self.skin,
             aj, axi, bj, bxi, cj, cxi, wa, wb, wc, self.stats_i, self.stats_f)
         self._time += span
         if self.stats_i[K.S_OVERFLOW]:
-            raise RuntimeError(f"a sphere has more than {K.MAXC} contacts: the pack is far denser than "
+            raise RuntimeError(f"a sphere has more than {self.maxc} contacts: the pack is far denser than "
                                "physical; check overlaps or the contact stiffness")
-        if not np.isfinite(self.x).all() or not np.isfinite(self.v).all():
+        if self.stats_i[K.S_NONFINITE] or not np.isfinite(self.x).all() or not np.isfinite(self.v).all():
             bad = int(np.where(~np.isfinite(self.x).all(axis=1) | ~np.isfinite(self.v).all(axis=1))[0][0])
-            raise FloatingPointError(f"sphere id {bad + 1} has a non-finite position or velocity at t = {self._time:g} s")
+            raise FloatingPointError(f"sphere id {bad + 1} has a non-finite position or velocity by t = "
+                                     f"{self._time:g} s (the step is too large for the contacts, or a force blew up)")
 
     def total_force(self) -> np.ndarray:
         """Contact + external + gravity force (N) at the last evaluation, (N, 3)."""
@@ -114,7 +120,8 @@ class NativeDEM(DEMBackend):
     def state(self) -> SphereState:
         return SphereState(time=self._time, ids=np.arange(1, self.count + 1), position=self.x.copy(),
                            velocity=self.v.copy(), omega=self.w.copy(), force=self.total_force(),
-                           radius=self.radius.copy(), mass=self.mass.copy(), inertia=self.inertia.copy())
+                           radius=self.radius.copy(), mass=self.mass.copy(), inertia=self.inertia.copy(),
+                           orientation=self.q.copy())
 
     def contact_stats(self) -> ContactStats:
         f = self.stats_f

@@ -15,17 +15,17 @@ which ``stats_i`` counters prove in the tests):
 - damping: ``d_v = coef sqrt(S_n m*)``, ``S_n`` = 2 E* sqrt(R* delta) (Hertz) or c
   (linear); ``coef`` from :mod:`coupler.dem.restitution`;
 - clamp **[choice]**: total normal force >= 0 (no pull while separating);
-- tangential friction (Cundall-Strack, the model of LIGGGHTS' ``tangential history``): a
-  spring on the accumulated tangential displacement xi (``k_t = 8 G* sqrt(R* delta)``
-  Hertz, Mindlin; ``k_t = 2/7 c`` linear), projected onto the current tangent plane each
-  step; while sticking the damper ``g_t v_t`` (same coefficient as the normal one) is
-  added; the elastic part is limited by Coulomb ``|F_t| <= mu |F_n|`` (sliding: no damper,
-  xi reset to the limit).
+- tangential friction (Cundall-Strack): a spring on the accumulated tangential
+  displacement xi (``k_t = 8 G* sqrt(R* delta)`` Hertz, Mindlin; ``k_t = 2/7 c`` linear),
+  projected onto the current tangent plane each step, and a damper ``g_t v_t`` (same
+  coefficient as the normal one), limited by Coulomb ``mu |F_n|``: by default the whole
+  force (``dem.tangential_model = "coulomb"``); ``"liggghts"`` limits the spring only and
+  adds the damper while sticking, as LIGGGHTS 3.8 does (see :func:`_coulomb`).
 - walls: the same law with the wall as a sphere of infinite radius and mass
   (``R* = r_i``, ``m* = m_i``, SPEC [choice]).
 
 Contact history: a contact (i, j), i < j, lives in row i of (hist_j, hist_xi), up to
-``MAXC`` contacts a sphere; sphere-wall history in (N, W, 3) arrays. Each evaluation reads
+``max_contacts`` contacts a sphere (more sets ``stats_i[S_OVERFLOW]``); sphere-wall history in (N, W, 3) arrays. Each evaluation reads
 the history of the step's start ("base") and, for the force, a "read" table, and writes a
 fresh "out" table that holds exactly the current contacts.
 """
@@ -37,19 +37,28 @@ import numpy as np
 
 from ..._numba import jit
 
-MAXC = 24  # contacts stored per sphere (i < j); more sets stats_i[S_OVERFLOW]
+def max_contacts(radius_ratio: float, dim: int, n: int) -> int:
+    """Contact-history slots per sphere: enough for a sphere radius_ratio times the smallest
+    one to be surrounded by the smallest (3D ~4.5 (1 + R/r)^2, 2D ~pi (1 + R/r) + 2), and
+    at least the monodisperse kissing numbers (12, 6) with a margin."""
+    rho = max(1.0, radius_ratio)
+    if dim == 3:
+        m = max(16, int(math.ceil(4.5 * (1.0 + rho) ** 2)))
+    else:
+        m = max(8, int(math.ceil(math.pi * (1.0 + rho))) + 2)
+    return max(1, min(m, n))
 
 # flags
-F_LAW, F_DAMP, F_TANG, F_WALLS, F_ROT, F_CLAMP, F_DIM, F_GRAV, F_VPRED = range(9)
-N_FLAGS = 9
+F_LAW, F_DAMP, F_TANG, F_WALLS, F_ROT, F_CLAMP, F_DIM, F_GRAV, F_VPRED, F_TTOTAL = range(10)
+N_FLAGS = 10
 LAW_NONE, LAW_HERTZ, LAW_LINEAR = 0, 1, 2
 # pair property columns
 P_ESTAR, P_GSTAR, P_DAMP, P_MU, P_C = range(5)
 N_PROPS = 5
 # integer statistics (counters since the backend was made)
 (S_EVALS, S_PAIR, S_HERTZ, S_LINEAR, S_DAMP, S_TANG, S_WALL, S_GRAV, S_ROT, S_REBUILD,
- S_OVERFLOW, S_STEPS) = range(12)
-N_STATS_I = 12
+ S_OVERFLOW, S_STEPS, S_NONFINITE) = range(13)
+N_STATS_I = 13
 # float statistics: max overlap / R* and max closing speed since reset; energy and counts
 # of the last evaluation
 T_MAXOV, T_MAXVC, T_ENERGY, T_NPAIR, T_NWALL = range(5)
@@ -80,14 +89,20 @@ def build_neighbours(x, radius, skin, dim):
     cs = 2.0 * radius.max() + skin
     nc = np.ones(3, dtype=np.int64)
     ndim = 3 if dim == 3 else 2
+    # cells are grown until there are at most 4 N + 64 of them (counted in floating point,
+    # so a huge extent cannot overflow the integer count); callers pass finite positions
+    limit = 4.0 * n + 64.0
     while True:
-        total = 1
+        total_f = 1.0
         for k in range(ndim):
-            nc[k] = int((hi[k] - lo[k]) / cs) + 1
-            total *= nc[k]
-        if total <= 4 * n + 64:
+            total_f *= math.floor((hi[k] - lo[k]) / cs) + 1.0
+        if total_f <= limit:
             break
         cs *= 1.26
+    total = 1
+    for k in range(ndim):
+        nc[k] = int((hi[k] - lo[k]) / cs) + 1
+        total *= nc[k]
     cell = np.empty(n, dtype=np.int64)
     cc = np.empty((n, 3), dtype=np.int64)
     ccount = np.zeros(total + 1, dtype=np.int64)
@@ -158,31 +173,55 @@ def _project(px, py, pz, ex, ey, ez):
 
 
 @jit
-def _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt, cap, a_force, a_out, dt):
-    """Tangential force and the displacement to store (Cundall-Strack, as LIGGGHTS'
-    ``tangential history``): xi is advanced by v_t dt and projected onto the tangent plane;
-    the elastic force is -k_t xi; if it exceeds the Coulomb limit ``cap`` = mu |F_n| the
-    contact slides (force scaled to the limit, no damping, xi reset to -F_t/k_t), otherwise
-    the damper -g_t v_t is added."""
-    fx, fy, fz = _project(rx + a_force * dt * vtx, ry + a_force * dt * vty, rz + a_force * dt * vtz, ex, ey, ez)
-    ox, oy, oz = _project(bx + a_out * dt * vtx, by + a_out * dt * vty, bz + a_out * dt * vtz, ex, ey, ez)
-    fx, fy, fz = -kt * fx, -kt * fy, -kt * fz
+def _coulomb(xx, xy, xz, vtx, vty, vtz, kt, gt, cap, total):
+    """Force of the tangential spring xi and damper at slip velocity v_t, limited by
+    Coulomb, and the spring displacement consistent with it.
+
+    total (default model): the whole force -k_t xi - g_t v_t is limited to ``cap``; when
+    sliding, xi is set so that the spring alone carries the limited force (so a sliding
+    contact transmits exactly mu |F_n|, and the stored spring never points forward as it can
+    when xi absorbs the damper, LAMMPS-style, while k_t changes). Otherwise (LIGGGHTS 3.8's ``tangential history``): only the
+    spring -k_t xi is compared with the limit; sliding drops the damper and sets
+    xi = -F_t / k_t; sticking adds the damper unlimited."""
+    fx, fy, fz = -kt * xx, -kt * xy, -kt * xz
+    if total:
+        fx -= gt * vtx
+        fy -= gt * vty
+        fz -= gt * vtz
+        fm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if fm > cap:
+            s = cap / fm
+            fx *= s
+            fy *= s
+            fz *= s
+            if kt > 0.0:
+                xx, xy, xz = -fx / kt, -fy / kt, -fz / kt
+            else:
+                xx = xy = xz = 0.0
+        return fx, fy, fz, xx, xy, xz
     fm = math.sqrt(fx * fx + fy * fy + fz * fz)
     if fm > cap:
         s = cap / fm
         fx *= s
         fy *= s
         fz *= s
+        xx, xy, xz = -fx / kt, -fy / kt, -fz / kt
     else:
         fx -= gt * vtx
         fy -= gt * vty
         fz -= gt * vtz
-    om = kt * math.sqrt(ox * ox + oy * oy + oz * oz)
-    if om > cap:
-        s = cap / om
-        ox *= s
-        oy *= s
-        oz *= s
+    return fx, fy, fz, xx, xy, xz
+
+
+@jit
+def _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt, cap, a_force, a_out, dt, total):
+    """Tangential force (from the "read" history advanced by a_force dt v_t) and the
+    displacement to store (the "base" history advanced by a_out dt v_t), both projected
+    onto the current tangent plane and limited by :func:`_coulomb`."""
+    fx, fy, fz = _project(rx + a_force * dt * vtx, ry + a_force * dt * vty, rz + a_force * dt * vtz, ex, ey, ez)
+    ox, oy, oz = _project(bx + a_out * dt * vtx, by + a_out * dt * vty, bz + a_out * dt * vtz, ex, ey, ez)
+    fx, fy, fz, _x, _y, _z = _coulomb(fx, fy, fz, vtx, vty, vtz, kt, gt, cap, total)
+    _a, _b, _c, ox, oy, oz = _coulomb(ox, oy, oz, vtx, vty, vtz, kt, gt, cap, total)
     return fx, fy, fz, ox, oy, oz
 
 
@@ -200,6 +239,8 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
     damp = flags[F_DAMP] != 0
     tang = flags[F_TANG] != 0
     clamp = flags[F_CLAMP] != 0
+    total = flags[F_TTOTAL] != 0
+    maxc = h_out_j.shape[1]
     f[:, :] = 0.0
     tq[:, :] = 0.0
     if tang:
@@ -281,22 +322,22 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                     kt = 2.0 / 7.0 * props[a, b, P_C]
                 gt = props[a, b, P_DAMP] * math.sqrt(kt * m_star) if damp else 0.0
                 rx = ry = rz = 0.0
-                for q in range(MAXC):
+                for q in range(maxc):
                     if h_read_j[i, q] == j:
                         rx, ry, rz = h_read_xi[i, q, 0], h_read_xi[i, q, 1], h_read_xi[i, q, 2]
                         break
                     if h_read_j[i, q] < 0:
                         break
                 bx = by = bz = 0.0
-                for q in range(MAXC):
+                for q in range(maxc):
                     if h_base_j[i, q] == j:
                         bx, by, bz = h_base_xi[i, q, 0], h_base_xi[i, q, 1], h_base_xi[i, q, 2]
                         break
                     if h_base_j[i, q] < 0:
                         break
                 t = _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt,
-                                props[a, b, P_MU] * abs(fn), a_force, a_out, dt)
-                if nout < MAXC:
+                                props[a, b, P_MU] * abs(fn), a_force, a_out, dt, total)
+                if nout < maxc:
                     h_out_j[i, nout] = j
                     h_out_xi[i, nout, 0], h_out_xi[i, nout, 1], h_out_xi[i, nout, 2] = t[3], t[4], t[5]
                     nout += 1
@@ -372,7 +413,7 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                     gt = props[a, b, P_DAMP] * math.sqrt(kt * m_star) if damp else 0.0
                     t = _tangential(ex, ey, ez, vtx, vty, vtz, wh_read[i, k, 0], wh_read[i, k, 1], wh_read[i, k, 2],
                                     wh_base[i, k, 0], wh_base[i, k, 1], wh_base[i, k, 2], kt, gt,
-                                    props[a, b, P_MU] * abs(fn), a_force, a_out, dt)
+                                    props[a, b, P_MU] * abs(fn), a_force, a_out, dt, total)
                     wh_out[i, k, 0], wh_out[i, k, 1], wh_out[i, k, 2] = t[3], t[4], t[5]
                     fx += t[0]
                     fy += t[1]
@@ -413,17 +454,42 @@ def _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats
 
 
 @jit
-def _max_displacement2(x, x_ref):
-    m = 0.0
+def _rebuild_state(x, x_ref, limit2):
+    """0: the neighbour list is valid; 1: a sphere moved more than skin/2, rebuild;
+    2: a position is not finite (the run blew up: stop before binning garbage)."""
+    out = 0
     for i in range(x.shape[0]):
         d = (x[i, 0] - x_ref[i, 0]) ** 2 + (x[i, 1] - x_ref[i, 1]) ** 2 + (x[i, 2] - x_ref[i, 2]) ** 2
-        if d > m:
-            m = d
-    return m
+        if not d < math.inf:  # inf or nan
+            return 2
+        if d > limit2:
+            out = 1
+    return out
 
 
 @jit
-def advance(scheme, nsteps, dt, x, v, w, fc, tc, f_ext, t_ext, grav, mass, inv_mass, inv_inertia, radius, mat,
+def _rotate_orientation(q, w, dt):
+    """q <- exp(w dt / 2) q for each sphere: unit quaternions (s, x, y, z), w the
+    space-frame angular velocity (rad/s) over the step."""
+    for i in range(q.shape[0]):
+        wn = math.sqrt(w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2)
+        if wn == 0.0:
+            continue
+        half = 0.5 * wn * dt
+        c = math.cos(half)
+        sn = math.sin(half) / wn
+        ax, ay, az = sn * w[i, 0], sn * w[i, 1], sn * w[i, 2]
+        q0, q1, q2, q3 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        r0 = c * q0 - ax * q1 - ay * q2 - az * q3
+        r1 = c * q1 + ax * q0 + ay * q3 - az * q2
+        r2 = c * q2 - ax * q3 + ay * q0 + az * q1
+        r3 = c * q3 + ax * q2 - ay * q1 + az * q0
+        norm = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3)
+        q[i, 0], q[i, 1], q[i, 2], q[i, 3] = r0 / norm, r1 / norm, r2 / norm, r3 / norm
+
+
+@jit
+def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, inv_mass, inv_inertia, radius, mat,
             props, flags, wall_p, wall_n, wall_m, nbr_start, nbr_idx, x_ref, skin,
             hA_j, hA_xi, hB_j, hB_xi, hC_j, hC_xi, whA, whB, whC, stats_i, stats_f):
     """Advance ``nsteps`` steps of ``dt``; scheme 0 = velocity Verlet, 1 = predictor-corrector.
@@ -433,7 +499,11 @@ def advance(scheme, nsteps, dt, x, v, w, fc, tc, f_ext, t_ext, grav, mass, inv_m
     terms see ``v_{n+1/2} + dt/2 a_n``, the end-of-step velocity to second order.
     Predictor-corrector (SPEC section 1, Monaghan 1989): ``y_h = y_n + dt/2 F(y_n)``,
     ``y_{n+1} = y_n + dt F(y_h)`` for y in {x, v, omega} and the tangential displacement.
-    Returns the (possibly rebuilt) neighbour list; the history ends in the A arrays."""
+    The orientation q (unit quaternions, output only) turns with the step's midpoint
+    angular velocity when rotation is on.
+    Returns the (possibly rebuilt) neighbour list; the history ends in the A arrays. A
+    non-finite position stops the loop early with ``stats_i[S_NONFINITE]`` set (the history
+    is then left as it was at that step)."""
     n = x.shape[0]
     rot = flags[F_ROT] != 0
     f = np.empty((n, 3))
@@ -456,7 +526,13 @@ def advance(scheme, nsteps, dt, x, v, w, fc, tc, f_ext, t_ext, grav, mass, inv_m
                 if rot:
                     for k in range(3):
                         w[i, k] += half * tq[i, k] * inv_inertia[i]
-            if _max_displacement2(x, x_ref) > limit2:
+            if rot:
+                _rotate_orientation(q, w, dt)
+            state = _rebuild_state(x, x_ref, limit2)
+            if state == 2:
+                stats_i[S_NONFINITE] = 1
+                return nbr_start, nbr_idx
+            if state == 1:
                 nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
                 x_ref[:, :] = x
                 stats_i[S_REBUILD] += 1
@@ -502,7 +578,11 @@ def advance(scheme, nsteps, dt, x, v, w, fc, tc, f_ext, t_ext, grav, mass, inv_m
                 if rot:
                     for k in range(3):
                         w[i, k] += half * tq[i, k] * inv_inertia[i]
-            if _max_displacement2(x, x_ref) > limit2:
+            state = _rebuild_state(x, x_ref, limit2)
+            if state == 2:
+                stats_i[S_NONFINITE] = 1
+                return nbr_start, nbr_idx
+            if state == 1:
                 nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
                 x_ref[:, :] = x
                 stats_i[S_REBUILD] += 1
@@ -513,6 +593,8 @@ def advance(scheme, nsteps, dt, x, v, w, fc, tc, f_ext, t_ext, grav, mass, inv_m
             cur_xi, tmp_xi = tmp_xi, cur_xi
             cur_w, tmp_w = tmp_w, cur_w
             _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats_i)
+            if rot:
+                _rotate_orientation(q, w, dt)  # w is the midpoint's here
             for i in range(n):
                 for k in range(3):
                     x[i, k] = x0[i, k] + dt * v[i, k]
@@ -520,7 +602,11 @@ def advance(scheme, nsteps, dt, x, v, w, fc, tc, f_ext, t_ext, grav, mass, inv_m
                 if rot:
                     for k in range(3):
                         w[i, k] = w0[i, k] + dt * tq[i, k] * inv_inertia[i]
-            if _max_displacement2(x, x_ref) > limit2:
+            state = _rebuild_state(x, x_ref, limit2)
+            if state == 2:
+                stats_i[S_NONFINITE] = 1
+                return nbr_start, nbr_idx
+            if state == 1:
                 nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
                 x_ref[:, :] = x
                 stats_i[S_REBUILD] += 1

@@ -26,7 +26,11 @@ def test_spin_up_under_torque(dim, inertia_2d, factor):
     torque = np.array([[0.0, 0.0, 2e-4]])
     b.set_external(np.zeros((1, 3)), torque)
     b.advance(0.1, 100)
-    inertia = factor * b.mass[0] * 0.01 ** 2
+    # mass from first principles, not from the code under test: sphere 4/3 pi r^3 rho,
+    # disk of unit depth pi r^2 rho (kg per metre)
+    mass = (4 / 3 * math.pi * 0.01 ** 3 if dim == 3 else math.pi * 0.01 ** 2) * 2500.0
+    assert b.mass[0] == pytest.approx(mass, rel=1e-12)
+    inertia = factor * mass * 0.01 ** 2
     assert b.state().omega[0, 2] == pytest.approx(2e-4 * 0.1 / inertia, rel=1e-12)
 
 
@@ -58,3 +62,13 @@ def test_sliding_sphere_starts_rolling(dim, ratio, integrator):
     rolling_speed = st.omega[0, 1] * r if dim == 3 else -st.omega[0, 2] * r
     assert vx == pytest.approx(ratio * v0, rel=0.01)
     assert rolling_speed == pytest.approx(vx, rel=0.01)
+
+
+def test_orientation_follows_a_steady_spin():
+    """A sphere spinning at omega about z turns by omega t: q = (cos(wt/2), 0, 0, sin(wt/2))."""
+    raw = scene_dict(effects=["hertz", "rotation"], materials=MAT,
+                     spheres=[sphere([0.0, 0.0, 0.0], material="m", radius=0.01, omega=[0.0, 0.0, 3.0])])
+    b = NativeDEM(build_scene(raw))
+    b.advance(0.7, 350)
+    q = b.state().orientation[0]
+    np.testing.assert_allclose(q, [math.cos(1.05), 0.0, 0.0, math.sin(1.05)], atol=1e-12)

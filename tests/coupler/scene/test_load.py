@@ -45,6 +45,13 @@ TWO = [sphere([-0.02, 0, 0]), sphere([0.02, 0, 0])]
     (lambda r: r.update(numerics={"t_end": 1e-3, "beta_s": 0.9}), "numerics.beta_s", "less than or equal to 0.5"),
     (lambda r: r.update(numerics={"t_end": 1e-3, "dt": 1.0}), "numerics.dt", "exceeds t_end"),
     (lambda r: r.pop("numerics"), "numerics", "missing required key"),
+    (lambda r: r["spheres"][0].update(omega=[0, 0, 5.0]), "spheres[0].omega", "needs the \"rotation\" effect"),
+    (lambda r: r.update(effects=["hertz", "walls"], walls=[{"point": [0.0, 0, 0], "normal": [1, 0, 0]}]),
+     "spheres[0]", "is behind wall 0"),
+    (lambda r: r.update(effects=["hertz", "walls"], walls=[{"point": [0.02, 0, 0], "normal": [-1, 0, 0]}]),
+     "spheres[1]", "is overlapping wall 0"),
+    (lambda r: (r.update(effects=["hertz", "walls"], walls=[{"point": [-1.0, 0, 0], "normal": [1, 0, 0]}]),
+                r["domain"].update(walls=True)), "walls", "are the same plane"),
 ])
 def test_bad_scene_names_the_key(mutate, path, words):
     raw = scene_dict(spheres=TWO)
@@ -131,7 +138,7 @@ def test_random_pack_that_cannot_fit_is_an_error():
 
 
 def test_2d_scene_vectors_and_omega():
-    raw = scene_dict(dim=2, spheres=[sphere([0.0, 0.0], omega=3.0)])
+    raw = scene_dict(dim=2, effects=["hertz", "rotation"], spheres=[sphere([0.0, 0.0], omega=3.0)])
     scene = build_scene(raw)
     assert scene.spheres.omega[0].tolist() == [0.0, 0.0, 3.0]
     assert scene.gravity.tolist() == [0.0, -9.81, 0.0]
