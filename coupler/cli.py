@@ -72,6 +72,11 @@ def cmd_study(args) -> int:
     raise SystemExit(f"unknown study {args.study!r}")
 
 
+def cmd_validate_dem(args) -> int:
+    from .studies.validate_dem import main as vd_main
+    return vd_main(json_path=args.json, pile=not args.no_pile)
+
+
 def cmd_bench(args) -> int:
     if args.what == "dem":
         from .bench.dem import main as bench_main
@@ -105,6 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/study", help="directory for the table (CSV, JSON) and plots (PNG)")
     p.add_argument("--quick", action="store_true", help="fewer moduli and steps (a smoke run)")
     p.set_defaults(func=cmd_study)
+
+    p = sub.add_parser("validate-dem", help="the same DEM cases on native and LIGGGHTS, against closed forms")
+    p.add_argument("--json", default=None, help="write the table to this JSON file")
+    p.add_argument("--no-pile", action="store_true", help="leave out the 1000-sphere pile (faster)")
+    p.set_defaults(func=cmd_validate_dem)
 
     p = sub.add_parser("bench", help="benchmarks (print a table, optionally write JSON)")
     p.add_argument("what", choices=["dem"])

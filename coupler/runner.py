@@ -83,14 +83,16 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
         log(m)
     writer = None
     path = None
+    # state() and contact_stats() gather over all ranks (collective): every rank calls them
+    st = backend.state()
+    stats = backend.contact_stats()
     if scene.output.enabled and rank == 0:
         directory = Path(out_dir) if out_dir is not None else Path(scene.output.directory)
         path = directory / f"{scene.output.name or scene.name}.h5"
         attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": name, "dt": choice.dt,
                  "source": scene.source, "effects": ",".join(scene.plan.effects)}
-        st = backend.state()
         writer = SphereWriter(path, st, attrs, _toml_text(scene.raw))
-        writer.write(st, backend.contact_stats(), st.kinetic_energy())
+        writer.write(st, stats, st.kinetic_energy())
     t_end = scene.numerics.t_end
     interval = scene.output_interval
     frames = max(1, math.ceil(t_end / interval - 1e-9))
@@ -107,8 +109,8 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
             backend.advance(span, nsub)
             steps += nsub
             stats = backend.contact_stats()
+            st = backend.state()
             if writer is not None:
-                st = backend.state()
                 writer.write(st, stats, st.kinetic_energy())
             new = check_observed(choice, stats.max_closing_speed, scene)
             if new is not choice:

@@ -41,6 +41,7 @@ class Impact:
     wall: bool = False
     damping_model: str = "calibrated"
     clamp: bool = True
+    force_velocity: str = "predicted"
 
     @property
     def mass(self) -> float:
@@ -98,7 +99,7 @@ class Impact:
                "domain": {"lo": [-span] * dim, "hi": [span] * dim},
                "materials": {"m": mat}, "spheres": spheres, "walls": walls,
                "dem": {"integrator": self.integrator, "damping_model": self.damping_model,
-                       "clamp_normal_force": self.clamp},
+                       "clamp_normal_force": self.clamp, "force_velocity": self.force_velocity},
                "numerics": {"t_end": 1.0, "dt": dt, "unresolved": unresolved}}
         return build_scene(raw, source="impact")
 
@@ -129,7 +130,7 @@ class ImpactResult:
     wall_seconds: float
 
 
-def _overlap_and_force(b: NativeDEM, imp: Impact) -> tuple[float, float]:
+def _overlap_and_force(b, imp: Impact) -> tuple[float, float]:
     st = b.state()
     if imp.wall:
         return imp.radius - st.position[0, 0], -(st.force[0, 0])  # force on the sphere along +x is the push
@@ -148,12 +149,19 @@ def _crossing(t0, d0, t1, d1) -> float:
     return t0 + (t1 - t0) * (0.0 - d0) / (d1 - d0)
 
 
-def run_impact(imp: Impact, dt: float, time_it: bool = False) -> ImpactResult:
-    """Simulate the impact at step dt and measure it (see module doc)."""
+def _backend(name: str, scene, dt: float):
+    if name == "native":
+        return NativeDEM(scene)
+    from . import make_backend
+    return make_backend(name, scene, dt=dt)
+
+
+def run_impact(imp: Impact, dt: float, time_it: bool = False, backend: str = "native") -> ImpactResult:
+    """Simulate the impact at step dt on a backend ("native", "liggghts") and measure it."""
     t_c = imp.theory()["t_contact"]
     t_total = imp.approach_time() + 1.6 * t_c
     nsteps = int(math.ceil(t_total / dt))
-    b = NativeDEM(imp.scene(dt))
+    b = _backend(backend, imp.scene(dt), dt)
     times = np.empty(nsteps + 1)
     ov = np.empty(nsteps + 1)
     fo = np.empty(nsteps + 1)
@@ -177,12 +185,14 @@ def run_impact(imp: Impact, dt: float, time_it: bool = False) -> ImpactResult:
     t_end = _crossing(times[z], ov[z], times[z + 1], ov[z + 1]) if z + 1 <= nsteps else times[z]
     st = b.state()
     rebound = abs(st.velocity[0, 0]) if imp.wall else st.velocity[1, 0] - st.velocity[0, 0]
+    b.close()
     wall = 0.0
     if time_it:
-        bt = NativeDEM(imp.scene(dt))
+        bt = _backend(backend, imp.scene(dt), dt)
         t0 = time.perf_counter()
         bt.advance(nsteps * dt, nsteps)
         wall = time.perf_counter() - t0
+        bt.close()
     return ImpactResult(delta_max=float(ov.max()), t_contact=float(t_end - t_start), F_max=float(fo.max()),
                         rebound_speed=float(rebound), restitution=float(rebound / imp.speed), times=times,
                         overlap=ov, force=fo, wall_seconds=wall)
