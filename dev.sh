@@ -17,11 +17,26 @@ apt_install() {
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null
 }
 
+# LIGGGHTS (the DEM engine) and the MPI it is built on; mpi4py must compile against this MPI.
+# Set COUPLER_NO_LIGGGHTS=1 to skip them: everything then runs on the in-house DEM.
+APT_PACKAGES="liggghts libliggghts-dev openmpi-bin libopenmpi-dev"
+
+have_liggghts() {
+    [ -e /usr/include/liggghts/library.h ] && command -v mpicc >/dev/null && { ldconfig -p | grep libliggghts >/dev/null; }
+}
+
 setup() {
     local want
     want="$(sha256sum pyproject.toml dev.sh | sha256sum | cut -c1-16)"
     if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$want" ] && $PYTHON -c 'import coupler, numba, h5py, pydantic, pytest' 2>/dev/null; then
         return 0
+    fi
+    if [ -z "${COUPLER_NO_LIGGGHTS:-}" ] && ! have_liggghts; then
+        if command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+            apt_install $APT_PACKAGES || echo "setup: LIGGGHTS could not be installed; the native DEM will be used" >&2
+        else
+            echo "setup: LIGGGHTS is not installed (as root: apt-get install $APT_PACKAGES); using the native DEM" >&2
+        fi
     fi
     command -v "$BASE_PYTHON" >/dev/null || apt_install python3
     if [ ! -x "$PYTHON" ]; then
@@ -29,12 +44,20 @@ setup() {
         "$BASE_PYTHON" -m venv "$VENV" 2>/dev/null || { rm -rf "$VENV"; apt_install python3-venv; "$BASE_PYTHON" -m venv "$VENV"; }
     fi
     echo "setup: installing the package and its dependencies into $VENV" >&2
-    $PYTHON -m pip install -q --disable-pip-version-check -e ".[test]"
+    if have_liggghts; then
+        # mpi4py from source against the system OpenMPI that LIGGGHTS uses
+        $PYTHON -m pip install -q --disable-pip-version-check --no-binary mpi4py -e ".[test,mpi]"
+    else
+        $PYTHON -m pip install -q --disable-pip-version-check -e ".[test]"
+    fi
     echo "$want" > "$STAMP"
 }
 
 cmd=${1:-}
 shift || true
+# mpirun refuses to run as root without these
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+
 case "$cmd" in
     setup) setup ;;
     run)

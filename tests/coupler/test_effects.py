@@ -9,7 +9,7 @@ import pytest
 from coupler.dem.native.backend import NativeDEM
 from coupler.effects import REGISTRY, assemble
 from coupler.scene import build_scene
-from conftest import scene_dict, sphere
+from helpers import scene_dict, sphere
 
 MAT = {"m": {"E": 1e8, "nu": 0.3, "density": 2500.0, "restitution": 0.5, "friction": 0.4, "stiffness": 1e5}}
 OPTIONAL = ["gravity", "damping", "tangential_friction", "rotation", "walls"]

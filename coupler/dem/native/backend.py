@@ -66,6 +66,7 @@ class NativeDEM(DEMBackend):
         self.maxc = K.max_contacts(ratio, dim, n)
         self.hist = [(np.full((n, self.maxc), -1, dtype=np.int64), np.zeros((n, self.maxc, 3))) for _ in range(3)]
         self.whist = [np.zeros((n, nw, 3)) for _ in range(3)]
+        self.scratch = np.empty((5, n, 3))
         self.stats_i = np.zeros(K.N_STATS_I, dtype=np.int64)
         self.stats_f = np.zeros(K.N_STATS_F)
         self._time = 0.0
@@ -100,7 +101,10 @@ class NativeDEM(DEMBackend):
             self.scheme, int(substeps), float(dt), self.x, self.v, self.w, self.q, self.fc, self.tc, self.f_ext, self.t_ext,
             self.gravity, self.mass, self.inv_mass, self.inv_inertia, self.radius, self.mat, self.props, self.flags,
             self.wall_p, self.wall_n, self.wall_m, self.nbr_start, self.nbr_idx, self.x_ref, self.skin,
-            aj, axi, bj, bxi, cj, cxi, wa, wb, wc, self.stats_i, self.stats_f)
+            aj, axi, bj, bxi, cj, cxi, wa, wb, wc, self.stats_i, self.stats_f, self.scratch)
+        if substeps % 2 == 1:  # the current history ended in table B
+            self.hist[0], self.hist[1] = self.hist[1], self.hist[0]
+            self.whist[0], self.whist[1] = self.whist[1], self.whist[0]
         self._time += span
         if self.stats_i[K.S_OVERFLOW]:
             raise RuntimeError(f"a sphere has more than {self.maxc} contacts: the pack is far denser than "
@@ -112,16 +116,24 @@ class NativeDEM(DEMBackend):
 
     def total_force(self) -> np.ndarray:
         """Contact + external + gravity force (N) at the last evaluation, (N, 3)."""
+        if not hasattr(self, "_weight"):
+            on = bool(self.flags[K.F_GRAV])
+            self._weight = self.mass[:, None] * self.gravity[None, :] * ((self.inv_mass > 0) & on)[:, None]
         f = self.fc + self.f_ext
-        if self.flags[K.F_GRAV]:
-            f = f + self.mass[:, None] * self.gravity[None, :] * (self.inv_mass > 0)[:, None]
+        f += self._weight
         return f
 
     def state(self) -> SphereState:
-        return SphereState(time=self._time, ids=np.arange(1, self.count + 1), position=self.x.copy(),
-                           velocity=self.v.copy(), omega=self.w.copy(), force=self.total_force(),
-                           radius=self.radius.copy(), mass=self.mass.copy(), inertia=self.inertia.copy(),
-                           orientation=self.q.copy())
+        if not hasattr(self, "_const"):
+            const = {k: getattr(self, k).copy() for k in ("radius", "mass", "inertia")}
+            const["ids"] = np.arange(1, self.count + 1)
+            for a in const.values():
+                a.setflags(write=False)  # constant: shared by every state, read-only
+            self._const = const
+        c = self._const
+        return SphereState(time=self._time, ids=c["ids"], position=self.x.copy(), velocity=self.v.copy(),
+                           omega=self.w.copy(), force=self.total_force(), radius=c["radius"], mass=c["mass"],
+                           inertia=c["inertia"], orientation=self.q.copy())
 
     def contact_stats(self) -> ContactStats:
         f = self.stats_f

@@ -491,7 +491,7 @@ def _rotate_orientation(q, w, dt):
 @jit
 def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, inv_mass, inv_inertia, radius, mat,
             props, flags, wall_p, wall_n, wall_m, nbr_start, nbr_idx, x_ref, skin,
-            hA_j, hA_xi, hB_j, hB_xi, hC_j, hC_xi, whA, whB, whC, stats_i, stats_f):
+            hA_j, hA_xi, hB_j, hB_xi, hC_j, hC_xi, whA, whB, whC, stats_i, stats_f, scratch):
     """Advance ``nsteps`` steps of ``dt``; scheme 0 = velocity Verlet, 1 = predictor-corrector.
 
     Velocity Verlet: half kick with the forces of the previous step (contact forces kept in
@@ -501,16 +501,17 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
     ``y_{n+1} = y_n + dt F(y_h)`` for y in {x, v, omega} and the tangential displacement.
     The orientation q (unit quaternions, output only) turns with the step's midpoint
     angular velocity when rotation is on.
-    Returns the (possibly rebuilt) neighbour list; the history ends in the A arrays. A
-    non-finite position stops the loop early with ``stats_i[S_NONFINITE]`` set (the history
-    is then left as it was at that step)."""
+    scratch: (5, N, 3) work space. Returns the (possibly rebuilt) neighbour list. Each step
+    swaps the history tables A and B once, so after an odd number of steps the current
+    history is in B: the caller swaps its references (no copy). A non-finite position stops
+    the loop early with ``stats_i[S_NONFINITE]`` set."""
     n = x.shape[0]
     rot = flags[F_ROT] != 0
-    f = np.empty((n, 3))
-    tq = np.empty((n, 3))
-    x0 = np.empty((n, 3))
-    v0 = np.empty((n, 3))
-    w0 = np.empty((n, 3))
+    f = scratch[0]
+    tq = scratch[1]
+    x0 = scratch[2]
+    v0 = scratch[3]
+    w0 = scratch[4]
     half = 0.5 * dt
     limit2 = (0.5 * skin) ** 2
     cur_j, cur_xi, cur_w = hA_j, hA_xi, whA
@@ -613,8 +614,4 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
             if rot:
                 stats_i[S_ROT] += 1
             stats_i[S_STEPS] += 1
-    if nsteps % 2 == 1:  # each step swaps cur and tmp once: an odd count ends in B
-        hA_j[:, :] = cur_j
-        hA_xi[:, :, :] = cur_xi
-        whA[:, :, :] = cur_w
     return nbr_start, nbr_idx

@@ -4,7 +4,7 @@ import pytest
 
 from coupler.dem.native.backend import NativeDEM
 from coupler.scene import build_scene
-from conftest import scene_dict
+from helpers import scene_dict
 
 SOFT = {"soft": {"E": 1e7, "nu": 0.3, "density": 2500.0, "restitution": 0.4, "friction": 0.5}}
 

@@ -17,7 +17,7 @@ import pytest
 
 from coupler.dem.native.backend import NativeDEM
 from coupler.scene import build_scene
-from conftest import scene_dict, sphere
+from helpers import scene_dict, sphere
 
 MU, E_REST, R = 0.2, 0.5, 0.01
 MAT = {"m": {"E": 1e10, "nu": 0.3, "density": 2500.0, "restitution": E_REST, "friction": MU}}

@@ -12,7 +12,7 @@ import pytest
 
 from coupler.dem.native.backend import NativeDEM
 from coupler.scene import build_scene
-from conftest import scene_dict, sphere
+from helpers import scene_dict, sphere
 
 MAT = {"m": {"E": 1e8, "nu": 0.3, "density": 2500.0, "restitution": 0.3, "friction": 0.3}}
 

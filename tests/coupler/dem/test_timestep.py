@@ -10,7 +10,7 @@ from coupler.dem.native.backend import NativeDEM
 from coupler.dem.timestep import (UnresolvedContactError, UnresolvedContactWarning, check_observed, choose_step,
                                   p10_step)
 from coupler.scene import build_scene
-from conftest import scene_dict, sphere
+from helpers import scene_dict, sphere
 
 R = 0.015
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from coupler.scene import SceneError, apply_overrides, build_scene, builtin_scenes, load_scene
-from conftest import scene_dict, sphere
+from helpers import scene_dict, sphere
 
 
 def problems(raw) -> list[tuple[str, str]]:
