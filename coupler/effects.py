@@ -17,11 +17,13 @@ from dataclasses import dataclass, field
 class Effect:
     """Declaration of one effect.
 
-    name: the word a scene lists. solver: "dem", "sph" or "coupling". stage: where in a
+    name: the word a scene lists. solver: "dem", "sph", "coupling", or "dem+sph" for one
+    that acts in both (gravity). stage: where in a
     step it acts ("force": adds to forces; "integrate": adds a degree of freedom).
     material_keys: keys every material in use must give. requires_any: at least one of these
     effects must also be listed. conflicts: effects that may not be listed with it.
-    requires_walls: the scene must define plane walls.
+    requires_walls: the scene must define plane walls. requires_fluid: the scene must
+    define fluid blocks and an [sph] table.
     """
 
     name: str
@@ -32,6 +34,7 @@ class Effect:
     requires_any: tuple[str, ...] = ()
     conflicts: tuple[str, ...] = ()
     requires_walls: bool = False
+    requires_fluid: bool = False
 
 
 REGISTRY: dict[str, Effect] = {}
@@ -47,7 +50,7 @@ def register(effect: Effect) -> Effect:
 
 CONTACT_LAWS = ("hertz", "linear")
 
-register(Effect("gravity", "dem", "force", "body force m g on every free sphere"))
+register(Effect("gravity", "dem+sph", "force", "body force m g on every free sphere and fluid particle"))
 register(Effect(
     "hertz", "dem", "force",
     "Hertz normal contact F = 4/3 E* sqrt(R*) delta^1.5 (SPEC P12-P14)",
@@ -67,6 +70,19 @@ register(Effect(
     "walls", "dem", "force", "sphere-plane contacts with the contact law in use",
     requires_any=CONTACT_LAWS, requires_walls=True))
 register(Effect("rotation", "dem", "integrate", "angular velocity integrated from torques"))
+register(Effect(
+    "sph", "sph", "force",
+    "weakly compressible SPH: continuity density, pressure gradient, Tait EOS (SPEC P2-P5)",
+    requires_fluid=True))
+register(Effect(
+    "artificial_viscosity", "sph", "force", "Monaghan artificial viscosity (alpha, beta)",
+    requires_any=("sph",)))
+register(Effect(
+    "wall_ghosts", "sph", "force", "fluid particles mirrored across plane walls (free slip)",
+    requires_any=("sph",), requires_walls=True))
+register(Effect(
+    "wall_repulsion", "sph", "force", "plane MLJ repulsion k ((d0 - d)/d0)^4 of walls on fluid particles",
+    requires_any=("sph",), requires_walls=True))
 
 
 @dataclass(frozen=True)
@@ -132,8 +148,8 @@ def assemble(effects: list[str] | tuple[str, ...]) -> tuple[Plan, list[tuple[str
     order = [n for n in REGISTRY if n in seen]
     plan = Plan(
         effects=tuple(order),
-        dem=tuple(n for n in order if REGISTRY[n].solver == "dem"),
-        sph=tuple(n for n in order if REGISTRY[n].solver == "sph"),
+        dem=tuple(n for n in order if "dem" in REGISTRY[n].solver.split("+")),
+        sph=tuple(n for n in order if "sph" in REGISTRY[n].solver.split("+")),
         coupling=tuple(n for n in order if REGISTRY[n].solver == "coupling"),
     )
     return plan, problems

@@ -96,6 +96,34 @@ def initial_overlaps(scene: Scene, tolerance: float) -> list[tuple[str, str]]:
     return problems
 
 
+def fluid_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
+    """SPH effects have fluid; fluid lies in the domain and on the inner side of the walls."""
+    problems = []
+    fluid = scene.fluid
+    needs = [n for n in scene.plan.effects if REGISTRY[n].requires_fluid]
+    if needs and fluid is None:
+        problems.append(("fluid", f"effect {needs[0]!r} needs [[fluid]] blocks and an [sph] table"))
+    if fluid is not None and not scene.plan.has("sph"):
+        problems.append(("effects", "the scene has fluid blocks but does not list \"sph\""))
+    if scene.plan.has("artificial_viscosity") and spec.sph is not None and spec.sph.alpha is None:
+        problems.append(("sph.alpha", "effect 'artificial_viscosity' needs alpha (e.g. 0.1)"))
+    if fluid is None:
+        return problems
+    dim = scene.dimension
+    x = fluid.position[:, :dim]
+    out = np.flatnonzero(((x < scene.lo[:dim]) | (x > scene.hi[:dim])).any(axis=1))
+    if len(out):
+        problems.append(("fluid", f"{len(out)} fluid particles lie outside the domain (first at "
+                                  f"{fluid.position[out[0], :dim].tolist()})"))
+    for k in range(scene.walls.count):
+        d = (fluid.position - scene.walls.point[k]) @ scene.walls.normal[k]
+        bad = np.flatnonzero(d <= 0.0)
+        if len(bad):
+            problems.append((f"walls[{k}]" if k < len(spec.walls) else "domain.walls",
+                             f"{len(bad)} fluid particles start on the far side of wall {k}"))
+    return problems
+
+
 def numerics_consistent(scene: Scene) -> list[tuple[str, str]]:
     """Output interval and fixed step fit in the run."""
     n = scene.numerics
@@ -114,4 +142,5 @@ def scene_problems(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
     """All whole-scene checks."""
     tol = scene.numerics.overlap_tolerance
     return (effect_inputs(scene, spec) + spheres_in_domain(scene) + spheres_clear_of_walls(scene, tol)
-            + spin_needs_rotation(scene) + initial_overlaps(scene, tol) + numerics_consistent(scene))
+            + spin_needs_rotation(scene) + initial_overlaps(scene, tol) + numerics_consistent(scene)
+            + fluid_consistent(scene, spec))

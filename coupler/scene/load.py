@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from ..effects import REGISTRY, assemble
-from .model import Material, Scene, SceneError, Spheres, Walls
+from .model import Fluid, Material, Scene, SceneError, Spheres, Walls
 from .packs import PackError, find_overlaps, lattice_pack, random_pack
 from .schema import SceneSpec
 
@@ -136,6 +136,66 @@ def _vec(values: list[float] | None, dim: int, path: str, problems: list, defaul
         return out
     out[:dim] = values
     return out
+
+
+def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: bool,
+                 problems: list) -> Fluid | None:
+    """Fluid particles on a lattice of spacing s in each block, hydrostatic density."""
+    if not spec.fluid and spec.sph is None:
+        return None
+    if spec.sph is None:
+        problems.append(("sph", "fluid blocks need an [sph] table (at least spacing)"))
+        return None
+    sp = spec.sph
+    if (sp.c_s is None) == (sp.u_ref is None):
+        problems.append(("sph.c_s", "give exactly one of sph.c_s (m/s) and sph.u_ref (c_s = 10 u_ref)"))
+        return None
+    c_s = sp.c_s if sp.c_s is not None else 10.0 * sp.u_ref
+    u_ref = sp.u_ref if sp.u_ref is not None else c_s / 10.0
+    from sph.eos import hydrostatic_density, tait_B
+    B = tait_B(c_s, sp.rho0)
+    s = sp.spacing
+    pos, vel, rho = [], [], []
+    gn = float(np.linalg.norm(gravity))
+    down = gravity / gn if gn > 0 else np.zeros(3)
+    for k, block in enumerate(spec.fluid):
+        where = f"fluid[{k}]"
+        lo = _vec(block.lo, dim, f"{where}.lo", problems)
+        hi = _vec(block.hi, dim, f"{where}.hi", problems)
+        v0 = _vec(block.velocity, dim, f"{where}.velocity", problems)
+        if np.any(hi[:dim] - lo[:dim] < s):
+            problems.append((f"{where}.hi", f"the block is thinner than one spacing ({s:g} m) on some axis"))
+            continue
+        counts = [int(np.floor((hi[a] - lo[a]) / s + 1e-9)) for a in range(dim)]
+        if np.prod(counts) > 20_000_000:
+            problems.append((where, f"{int(np.prod(counts))} particles: more than 2e7 in one block"))
+            continue
+        axes = [lo[a] + s * (0.5 + np.arange(counts[a])) for a in range(dim)]
+        grid = np.meshgrid(*axes, indexing="ij")
+        pts = np.zeros((grid[0].size, 3))
+        for a in range(dim):
+            pts[:, a] = grid[a].ravel()
+        if with_gravity and gn > 0:
+            corners = np.array(np.meshgrid(*[[lo[a], hi[a]] for a in range(3)], indexing="ij")).reshape(3, -1).T
+            top = float(np.max(-corners @ down))
+            depth = np.maximum(top - (-pts @ down), 0.0)
+            rho.append(hydrostatic_density(depth, sp.rho0, B, gn))
+        else:
+            rho.append(np.full(len(pts), sp.rho0))
+        pos.append(pts)
+        vel.append(np.tile(v0, (len(pts), 1)))
+    if not pos:
+        return None
+    position = np.concatenate(pos)
+    n = len(position)
+    return Fluid(position=position, velocity=np.concatenate(vel), density=np.concatenate(rho),
+                 mass=np.full(n, sp.rho0 * s ** dim), spacing=s, h=sp.h_factor * s, rho0=sp.rho0, c_s=c_s, B=B,
+                 alpha=sp.alpha if sp.alpha is not None else 0.0, beta=sp.beta, beta_s=sp.beta_s,
+                 ghost_hydrostatic=sp.ghost_pressure == "hydrostatic",
+                 wall_k=sp.wall_repulsion_force if sp.wall_repulsion_force is not None
+                 else 10.0 * sp.rho0 * u_ref ** 2 * s ** (dim - 1),
+                 wall_d0=sp.wall_repulsion_distance if sp.wall_repulsion_distance is not None else 0.5 * s,
+                 u_ref=u_ref)
 
 
 def load_scene(name_or_path: str, overrides: list[str] | None = None) -> Scene:
@@ -264,12 +324,14 @@ def build_scene(raw: dict, source: str = "scene") -> Scene:
     if spec.gravity is not None:
         gravity = _vec(spec.gravity.vector, dim, "gravity.vector", problems)
 
+    fluid = _build_fluid(spec, dim, gravity, plan.has("gravity"), problems)
+
     materials = tuple(Material(name=n, **{f: getattr(m, f) for f in
                                           ("density", "E", "nu", "restitution", "friction", "stiffness")})
                       for n, m in spec.materials.items())
     scene = Scene(name=spec.name, description=spec.description, dimension=dim, lo=lo, hi=hi, plan=plan,
                   materials=materials, spheres=spheres, walls=walls, gravity=gravity, dem=spec.dem,
-                  numerics=spec.numerics, output=spec.output, source=source, raw=raw)
+                  numerics=spec.numerics, output=spec.output, fluid=fluid, source=source, raw=raw)
     if not problems:
         from .checks import scene_problems
         problems += scene_problems(scene, spec)

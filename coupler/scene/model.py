@@ -72,6 +72,37 @@ class Walls:
 
 
 @dataclass(frozen=True)
+class Fluid:
+    """Fluid particles and SPH parameters (SI).
+
+    position, velocity (N, 3); density (N,) kg/m^3; mass (N,) kg (kg/m in 2D) = rho0 s^d.
+    spacing s and smoothing length h (m); rho0; sound speed c_s (m/s) and Tait stiffness B
+    (Pa); alpha, beta (AV); beta_s (step factor); ghost_hydrostatic; wall repulsion k (N or
+    N/m) and range d0 (m); u_ref (m/s)."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    density: np.ndarray
+    mass: np.ndarray
+    spacing: float
+    h: float
+    rho0: float
+    c_s: float
+    B: float
+    alpha: float
+    beta: float
+    beta_s: float
+    ghost_hydrostatic: bool
+    wall_k: float
+    wall_d0: float
+    u_ref: float
+
+    @property
+    def count(self) -> int:
+        return int(self.density.shape[0])
+
+
+@dataclass(frozen=True)
 class Scene:
     """Everything a run needs, validated."""
 
@@ -88,6 +119,7 @@ class Scene:
     dem: DEMSpec
     numerics: NumericsSpec
     output: OutputSpec
+    fluid: Fluid | None = None
     source: str = "scene"
     raw: dict = field(default_factory=dict, repr=False)
 

@@ -164,6 +164,44 @@ class DEMSpec:
 
 
 @dataclass(config=_CONFIG)
+class FluidBlockSpec:
+    """A block of water particles on a lattice of spacing ``sph.spacing`` filling [lo, hi]
+    (m); its top is the free surface (hydrostatic initial density under gravity)."""
+
+    lo: Vec
+    hi: Vec
+    velocity: Optional[Vec] = None
+
+
+@dataclass(config=_CONFIG)
+class SPHSpec:
+    """Weakly compressible SPH (SPEC section 1). SI units.
+
+    spacing: initial particle spacing s (m); mass rho0 s^d. h_factor: h = h_factor s.
+    rho0: reference density (kg/m^3). Sound speed: ``c_s`` (m/s), or ``u_ref`` with
+    c_s = 10 u_ref (Mach 0.1). alpha, beta: Monaghan artificial viscosity (needed by
+    ``artificial_viscosity``). beta_s: step factor of (P6).
+    ghost_pressure: wall ghosts take their parent's pressure plus the hydrostatic difference
+    ("hydrostatic", default) or the parent's pressure ("copy").
+    wall_repulsion_force: k (N; N/m in 2D) of the plane MLJ law; default 10 rho0 u_ref^2
+    s^(d-1), enough to stop a particle arriving at u_ref within wall_repulsion_distance
+    (default s/2, so particles resting one half-spacing off a wall feel nothing).
+    """
+
+    spacing: Positive
+    h_factor: Annotated[float, Strict(), Field(gt=0.5, le=4.0)] = 1.5
+    rho0: Positive = 1000.0
+    c_s: Optional[Positive] = None
+    u_ref: Optional[Positive] = None
+    alpha: Optional[Annotated[float, Strict(), Field(ge=0.0)]] = None
+    beta: Annotated[float, Strict(), Field(ge=0.0)] = 0.0
+    beta_s: Annotated[float, Strict(), Field(ge=0.125, le=0.5)] = 0.25
+    ghost_pressure: Literal["hydrostatic", "copy"] = "hydrostatic"
+    wall_repulsion_force: Optional[Positive] = None
+    wall_repulsion_distance: Optional[Positive] = None
+
+
+@dataclass(config=_CONFIG)
 class NumericsSpec:
     """End time and step-size control (s).
 
@@ -207,12 +245,14 @@ class SceneSpec:
     dimension: Literal[2, 3]
     domain: DomainSpec
     effects: list[Str]
-    materials: dict[Str, MaterialSpec]
     numerics: NumericsSpec
+    materials: dict[Str, MaterialSpec] = Field(default_factory=dict)
     description: Str = ""
     spheres: list[SphereSpec] = Field(default_factory=list)
     packs: list[PackSpec] = Field(default_factory=list)
     walls: list[WallSpec] = Field(default_factory=list)
     gravity: Optional[GravitySpec] = None
+    fluid: list[FluidBlockSpec] = Field(default_factory=list)
+    sph: Optional[SPHSpec] = None
     dem: DEMSpec = Field(default_factory=DEMSpec)
     output: OutputSpec = Field(default_factory=OutputSpec)

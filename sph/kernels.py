@@ -1,0 +1,253 @@
+"""Numba kernels of the SPH solver: cell list, wall ghosts, pair sums, wall repulsion.
+
+Arrays are flat float64: positions and velocities (N, 3) with z = 0 in 2D, density (N,),
+mass (N,). Ghost particles are appended after the real ones for each force evaluation.
+
+Pair sums for a real particle a over neighbours b (real or ghost) within 2h (SPEC P2, P3):
+
+- ``drho_a/dt = rho_a sum_b (m_b/rho_b) u_ab . grad_a W_ab``;
+- ``du_a/dt = - sum_b m_b (p_a/rho_a^2 + p_b/rho_b^2 + Pi_ab) grad_a W_ab``;
+- Monaghan viscosity, for ``u_ab . r_ab < 0``:
+  ``Pi_ab = (-alpha c_s mu_ab + beta mu_ab^2) / rho_ab``, ``mu_ab = h u_ab.r_ab/(r^2 + 0.01 h^2)``,
+  ``rho_ab`` the mean density. **[choice]** c is the constant c_s (not the local
+  c_s (rho/rho_0)^3: the density varies by ~1 %, so the difference is ~3 %, and the constant
+  keeps the effective viscosity alpha h c_s / (2(d+2)) a scene constant); AV acts on
+  fluid-ghost pairs too (it is the walls' only friction, and a mirrored ghost moving with
+  the reversed normal velocity makes it resist wall-normal motion).
+
+Each real particle sums over all its neighbours (both directions of a pair are computed),
+so the loop over particles runs in parallel without atomics.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from coupler._numba import jit
+from .kernel import TABLE_SCALE
+
+jit_par = numba.njit(cache=True, nogil=True, parallel=True, fastmath=False)
+
+
+@jit
+def cell_sort(x, n, cell, dim):
+    """Counting sort of the first n positions into cubic cells of size ``cell``.
+
+    Returns (order, cell_start, nc, lo, size): particle indices sorted by cell, start
+    offsets per cell (ncells + 1), cells per axis (3,), the grid origin (3,), and the cell
+    size actually used (grown for sparse sets, so memory stays O(N))."""
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for k in range(3):
+        lo[k] = x[0, k]
+        hi[k] = x[0, k]
+    for i in range(n):
+        for k in range(3):
+            if x[i, k] < lo[k]:
+                lo[k] = x[i, k]
+            if x[i, k] > hi[k]:
+                hi[k] = x[i, k]
+    nc = np.ones(3, dtype=np.int64)
+    ndim = 3 if dim == 3 else 2
+    size = cell
+    while True:
+        total_f = 1.0
+        for k in range(ndim):
+            total_f *= math.floor((hi[k] - lo[k]) / size) + 1.0
+        if total_f <= 8.0 * n + 64.0:
+            break
+        size *= 1.26  # a sparse splash: fewer, larger cells (still a valid list)
+    total = 1
+    for k in range(ndim):
+        nc[k] = int((hi[k] - lo[k]) / size) + 1
+        total *= nc[k]
+    cid = np.empty(n, dtype=np.int64)
+    start = np.zeros(total + 1, dtype=np.int64)
+    for i in range(n):
+        cx = min(int((x[i, 0] - lo[0]) / size), nc[0] - 1)
+        cy = min(int((x[i, 1] - lo[1]) / size), nc[1] - 1)
+        cz = min(int((x[i, 2] - lo[2]) / size), nc[2] - 1) if ndim == 3 else 0
+        c = (cz * nc[1] + cy) * nc[0] + cx
+        cid[i] = c
+        start[c + 1] += 1
+    for c in range(total):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[fill[cid[i]]] = i
+        fill[cid[i]] += 1
+    return order, start, nc, lo, size
+
+
+@jit
+def count_wall_ghosts(x, n, wall_p, wall_n, reach):
+    """Number of ghosts: one per (particle, wall) within ``reach`` on the fluid side, plus
+    one per pair of such walls (corner ghost)."""
+    nw = wall_p.shape[0]
+    total = 0
+    for i in range(n):
+        near = 0
+        for k in range(nw):
+            d = ((x[i, 0] - wall_p[k, 0]) * wall_n[k, 0] + (x[i, 1] - wall_p[k, 1]) * wall_n[k, 1]
+                 + (x[i, 2] - wall_p[k, 2]) * wall_n[k, 2])
+            if 0.0 < d < reach:
+                near += 1
+        total += near + near * (near - 1) // 2
+    return total
+
+
+@jit
+def fill_wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho0, B, out_x, out_v, out_rho, out_p,
+                     out_m):
+    """Write the ghosts after the n real particles in out_* (which start with copies of the
+    real ones). A ghost is its parent mirrored across the wall: position mirrored, normal
+    velocity reversed, tangential kept (free slip) **[choice]**, same mass; pressure
+    ``p + rho g.(x' - x)`` when ``hydro`` (the hydrostatic correction, SPEC section 3
+    optional) else p, density from the inverse Tait law. Corner ghosts mirror across two
+    walls. Returns the total count (real + ghosts)."""
+    nw = wall_p.shape[0]
+    g = n
+    near = np.empty(nw, dtype=np.int64)
+    dist = np.empty(nw)
+    for i in range(n):
+        cnt = 0
+        for k in range(nw):
+            d = ((x[i, 0] - wall_p[k, 0]) * wall_n[k, 0] + (x[i, 1] - wall_p[k, 1]) * wall_n[k, 1]
+                 + (x[i, 2] - wall_p[k, 2]) * wall_n[k, 2])
+            if 0.0 < d < reach:
+                near[cnt] = k
+                dist[cnt] = d
+                cnt += 1
+        for a in range(cnt):
+            for b in range(a, cnt):
+                gx, gy, gz = x[i, 0], x[i, 1], x[i, 2]
+                vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+                for step in range(2 if b != a else 1):
+                    k = near[a] if step == 0 else near[b]
+                    dk = dist[a] if step == 0 else dist[b]
+                    nx, ny, nz = wall_n[k, 0], wall_n[k, 1], wall_n[k, 2]
+                    gx -= 2.0 * dk * nx
+                    gy -= 2.0 * dk * ny
+                    gz -= 2.0 * dk * nz
+                    vn = vx * nx + vy * ny + vz * nz
+                    vx -= 2.0 * vn * nx
+                    vy -= 2.0 * vn * ny
+                    vz -= 2.0 * vn * nz
+                out_x[g, 0], out_x[g, 1], out_x[g, 2] = gx, gy, gz
+                out_v[g, 0], out_v[g, 1], out_v[g, 2] = vx, vy, vz
+                pg = p[i]
+                if hydro:
+                    pg += rho[i] * (grav[0] * (gx - x[i, 0]) + grav[1] * (gy - x[i, 1]) + grav[2] * (gz - x[i, 2]))
+                out_p[g] = pg
+                ratio = 1.0 + pg / B
+                out_rho[g] = rho0 * ratio ** (1.0 / 7.0) if ratio > 0.0 else rho[i]
+                out_m[g] = m[i]
+                g += 1
+    return g
+
+
+@jit_par
+def pair_sums(x, v, rho, p, m, n_real, n_all, order, start, nc, lo, size, dim, h, cw, cg, alpha, beta, c_s,
+              use_av, table, acc, drho):
+    """Pair sums of all real particles (see module doc) into acc (N, 3) and drho (N,)."""
+    ndim = 3 if dim == 3 else 2
+    zr = 1 if ndim == 3 else 0
+    h2 = h * h
+    cut2 = 4.0 * h2
+    inv_h2 = 1.0 / h2
+    eps = 0.01 * h2
+    # per-particle factors (over all, ghosts included)
+    pr = np.empty(n_all)
+    mr = np.empty(n_all)
+    for b in range(n_all):
+        pr[b] = p[b] / (rho[b] * rho[b])
+        mr[b] = m[b] / rho[b]
+    for a in numba.prange(n_real):
+        xa, ya, za = x[a, 0], x[a, 1], x[a, 2]
+        vxa, vya, vza = v[a, 0], v[a, 1], v[a, 2]
+        pra = pr[a]
+        rhoa = rho[a]
+        cx = min(int((xa - lo[0]) / size), nc[0] - 1)
+        cy = min(int((ya - lo[1]) / size), nc[1] - 1)
+        cz = min(int((za - lo[2]) / size), nc[2] - 1) if ndim == 3 else 0
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        dr = 0.0
+        for dzc in range(-zr, zr + 1):
+            z = cz + dzc
+            if z < 0 or z >= nc[2]:
+                continue
+            for dyc in range(-1, 2):
+                y = cy + dyc
+                if y < 0 or y >= nc[1]:
+                    continue
+                for dxc in range(-1, 2):
+                    xc = cx + dxc
+                    if xc < 0 or xc >= nc[0]:
+                        continue
+                    c = (z * nc[1] + y) * nc[0] + xc
+                    for q in range(start[c], start[c + 1]):
+                        b = order[q]
+                        dx = xa - x[b, 0]
+                        dy = ya - x[b, 1]
+                        dz = za - x[b, 2]
+                        r2 = dx * dx + dy * dy + dz * dz
+                        if r2 >= cut2 or b == a:
+                            continue
+                        t = r2 * inv_h2 * TABLE_SCALE
+                        k = int(t)
+                        f = t - k
+                        gw = cg * (table[k] + f * (table[k + 1] - table[k]))
+                        dvx = vxa - v[b, 0]
+                        dvy = vya - v[b, 1]
+                        dvz = vza - v[b, 2]
+                        vr = dvx * dx + dvy * dy + dvz * dz
+                        dr += mr[b] * gw * vr
+                        coef = pra + pr[b]
+                        if use_av and vr < 0.0:
+                            mu = h * vr / (r2 + eps)
+                            coef += (-alpha * c_s * mu + beta * mu * mu) / (0.5 * (rhoa + rho[b]))
+                        coef *= m[b] * gw
+                        ax -= coef * dx
+                        ay -= coef * dy
+                        az -= coef * dz
+        acc[a, 0] = ax
+        acc[a, 1] = ay
+        acc[a, 2] = az
+        drho[a] = rhoa * dr
+
+
+@jit
+def wall_repulsion(x, m, n, wall_p, wall_n, d0, k_force, acc):
+    """Plane MLJ (SPEC section 3, r_s -> infinity): a particle at distance d < d0 from a
+    wall gets ``k ((d0 - d)/d0)^4`` along the wall's normal, capped at d = -d0 (16 k) beyond
+    the wall. Adds the acceleration to acc; returns the largest such acceleration."""
+    nw = wall_p.shape[0]
+    amax = 0.0
+    for i in range(n):
+        for k in range(nw):
+            d = ((x[i, 0] - wall_p[k, 0]) * wall_n[k, 0] + (x[i, 1] - wall_p[k, 1]) * wall_n[k, 1]
+                 + (x[i, 2] - wall_p[k, 2]) * wall_n[k, 2])
+            if d >= d0:
+                continue
+            s = (d0 - max(d, -d0)) / d0
+            a = k_force * s * s * s * s / m[i]
+            acc[i, 0] += a * wall_n[k, 0]
+            acc[i, 1] += a * wall_n[k, 1]
+            acc[i, 2] += a * wall_n[k, 2]
+            if a > amax:
+                amax = a
+    return amax
+
+
+@jit
+def pressures(rho, n, rho0, B, out):
+    """Tait pressure of the first n particles into out."""
+    for i in range(n):
+        x = rho[i] / rho0
+        x2 = x * x
+        out[i] = B * (x2 * x2 * x2 * x - 1.0)

@@ -1,0 +1,177 @@
+"""The SPH fluid solver: state, rates of change, predictor-corrector step, adaptive step size.
+
+Time integration (SPEC section 1, Monaghan 1989): for phi in {r, u, rho},
+``phi_h = phi_n + dt/2 F(phi_n)``, ``phi_h = phi_n + dt/2 F(phi_h)``,
+``phi_{n+1} = 2 phi_h - phi_n``: two force evaluations a step.
+
+Step size (P6): ``dt = beta_s min(h / u_max, sqrt(h / a_max))``, ``u_max = max(max|u|, c_s)``
+(the paper's form), a_max the largest acceleration of the step's first evaluation (wall
+repulsion included). No physical viscosity is modelled, so there is no viscous bound.
+
+Only the scene's SPH effects run: without ``artificial_viscosity`` the AV branch is never
+taken, without ``wall_ghosts`` no ghost is made, without ``wall_repulsion`` that kernel is
+not called, without ``gravity`` no body force is added (``counters`` records each).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from coupler.scene import Scene
+from . import kernels as K
+from .kernel import EXP_TABLE, kernel_constants
+
+
+@dataclass
+class Rates:
+    """Accelerations (m/s^2, (N, 3)) and density rates (kg/m^3/s, (N,)) of the real
+    particles, the largest acceleration, and the number of ghosts and pairs used."""
+
+    acc: np.ndarray
+    drho: np.ndarray
+    a_max: float
+    n_ghosts: int
+
+
+class FluidSolver:
+    """Weakly compressible SPH of a scene's fluid (see module doc)."""
+
+    def __init__(self, scene: Scene):
+        fl = scene.fluid
+        if fl is None:
+            raise ValueError("the scene has no fluid")
+        plan = scene.plan
+        self.dim = scene.dimension
+        self.x = fl.position.copy()
+        self.v = fl.velocity.copy()
+        self.rho = fl.density.copy()
+        self.m = fl.mass.copy()
+        self.n = fl.count
+        self.h, self.c_s, self.rho0, self.B = fl.h, fl.c_s, fl.rho0, fl.B
+        self.alpha, self.beta, self.beta_s = fl.alpha, fl.beta, fl.beta_s
+        self.cw, self.cg = kernel_constants(self.h, self.dim)
+        self.use_av = plan.has("artificial_viscosity")
+        self.use_ghosts = plan.has("wall_ghosts")
+        self.use_repulsion = plan.has("wall_repulsion")
+        self.gravity = scene.gravity.copy() if plan.has("gravity") else np.zeros(3)
+        self.wall_p = np.ascontiguousarray(scene.walls.point, dtype=float).reshape(-1, 3)
+        self.wall_n = np.ascontiguousarray(scene.walls.normal, dtype=float).reshape(-1, 3)
+        self.wall_k, self.wall_d0 = fl.wall_k, fl.wall_d0
+        self.hydro = fl.ghost_hydrostatic
+        self.time = 0.0
+        self.steps = 0
+        self.last_dt = 0.0
+        self.last_p6 = 0.0
+        self.counters = {"evaluations": 0, "ghosts_made": 0, "wall_repulsion": 0, "gravity": 0,
+                         "artificial_viscosity": 0}
+        self._cap = 0
+        self.p = np.empty(self.n)
+        self.acc = np.zeros((self.n, 3))
+        self.drho = np.zeros(self.n)
+
+    # ---------------------------------------------------------------- evaluation
+    def _buffers(self, total: int) -> None:
+        if total > self._cap:
+            cap = int(total * 1.25) + 16
+            self.ex = np.zeros((cap, 3))
+            self.ev = np.zeros((cap, 3))
+            self.erho = np.zeros(cap)
+            self.ep = np.zeros(cap)
+            self.em = np.zeros(cap)
+            self._cap = cap
+
+    def rates(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray) -> Rates:
+        """Accelerations and density rates of the state (x, v, rho)."""
+        n = self.n
+        K.pressures(rho, n, self.rho0, self.B, self.p)
+        reach = 2.0 * self.h
+        n_ghost = K.count_wall_ghosts(x, n, self.wall_p, self.wall_n, reach) if self.use_ghosts else 0
+        total = n + n_ghost
+        self._buffers(total)
+        ex, ev, erho, ep, em = self.ex, self.ev, self.erho, self.ep, self.em
+        ex[:n] = x
+        ev[:n] = v
+        erho[:n] = rho
+        ep[:n] = self.p
+        em[:n] = self.m
+        if n_ghost:
+            K.fill_wall_ghosts(x, v, rho, self.p, self.m, n, self.wall_p, self.wall_n, reach, self.gravity,
+                               self.hydro, self.rho0, self.B, ex, ev, erho, ep, em)
+            self.counters["ghosts_made"] += n_ghost
+        order, start, nc, lo, size = K.cell_sort(ex, total, 2.0 * self.h, self.dim)
+        K.pair_sums(ex, ev, erho, ep, em, n, total, order, start, nc, lo, size, self.dim, self.h, self.cw, self.cg,
+                    self.alpha, self.beta, self.c_s, self.use_av, EXP_TABLE, self.acc, self.drho)
+        if self.use_av:
+            self.counters["artificial_viscosity"] += 1
+        acc = self.acc
+        if self.use_repulsion:
+            K.wall_repulsion(x, self.m, n, self.wall_p, self.wall_n, self.wall_d0, self.wall_k, acc)
+            self.counters["wall_repulsion"] += 1
+        if self.gravity.any():
+            acc += self.gravity
+            self.counters["gravity"] += 1
+        self.counters["evaluations"] += 1
+        a_max = float(np.sqrt((acc * acc).sum(axis=1)).max()) if n else 0.0
+        return Rates(acc=acc.copy(), drho=self.drho.copy(), a_max=a_max, n_ghosts=n_ghost)
+
+    # ---------------------------------------------------------------- stepping
+    def p6_step(self, a_max: float) -> float:
+        """(P6) step (s) for the current velocities and the given largest acceleration."""
+        u = float(np.sqrt((self.v * self.v).sum(axis=1)).max()) if self.n else 0.0
+        u_max = max(u, self.c_s)
+        dt = self.h / u_max
+        if a_max > 0.0:
+            dt = min(dt, math.sqrt(self.h / a_max))
+        return self.beta_s * dt
+
+    def step(self, dt_limit: float | None = None) -> float:
+        """One predictor-corrector step; returns its dt (s). ``dt_limit`` caps it (to land
+        on an output time)."""
+        x0, v0, r0 = self.x, self.v, self.rho
+        f0 = self.rates(x0, v0, r0)
+        dt = self.p6_step(f0.a_max)
+        self.last_p6 = dt
+        if dt_limit is not None:
+            dt = min(dt, dt_limit)
+        half = 0.5 * dt
+        xh = x0 + half * v0
+        vh = v0 + half * f0.acc
+        rh = r0 + half * f0.drho
+        fh = self.rates(xh, vh, rh)
+        # corrector phi_h = phi_n + dt/2 F(phi_h), then phi_{n+1} = 2 phi_h - phi_n
+        self.x = x0 + dt * vh
+        self.v = v0 + dt * fh.acc
+        self.rho = r0 + dt * fh.drho
+        if self.dim == 2:
+            self.x[:, 2] = 0.0
+            self.v[:, 2] = 0.0
+        self.time += dt
+        self.steps += 1
+        self.last_dt = dt
+        return dt
+
+    def advance_to(self, t: float, max_steps: int | None = None) -> int:
+        """Step until time t (s) exactly; returns the number of steps."""
+        k = 0
+        while self.time < t * (1 - 1e-12):
+            self.step(dt_limit=t - self.time)
+            k += 1
+            if max_steps is not None and k >= max_steps:
+                break
+        if not (np.isfinite(self.x).all() and np.isfinite(self.v).all() and np.isfinite(self.rho).all()):
+            bad = int(np.flatnonzero(~np.isfinite(self.x).all(axis=1) | ~np.isfinite(self.rho))[0])
+            raise FloatingPointError(f"fluid particle {bad} became non-finite by t = {self.time:g} s")
+        return k
+
+    # ---------------------------------------------------------------- diagnostics
+    def pressure(self) -> np.ndarray:
+        """Tait pressure (Pa) of the current density."""
+        out = np.empty(self.n)
+        K.pressures(self.rho, self.n, self.rho0, self.B, out)
+        return out
+
+    def kinetic_energy(self) -> float:
+        """Kinetic energy (J; J/m in 2D)."""
+        return float(0.5 * np.sum(self.m * np.sum(self.v * self.v, axis=1)))
