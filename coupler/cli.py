@@ -46,6 +46,12 @@ def cmd_run(args) -> int:
     result = run_scene(scene, out_dir=args.out, backend_name=backend, progress=progress)
     if result.rank != 0:
         return 0
+    if not hasattr(result, "step"):  # a fluid run
+        print(f"{scene.name}: {result.particles} fluid particles, {result.steps} steps (last dt {result.last_dt:.4g} s) "
+              f"in {result.wall_seconds:.2f} s wall")
+        if result.output is not None:
+            print(f"output: {result.output} (+ {result.output.with_suffix('.xdmf').name} for ParaView)")
+        return 0
     st = result.step
     print(f"{scene.name}: {result.steps} steps of {st.dt:.4g} s ({st.source}; shortest contact {st.t_contact:.4g} s "
           f"= {st.steps_per_contact:.0f} steps at {st.v_close:.3g} m/s) in {result.wall_seconds:.2f} s wall")
@@ -80,7 +86,10 @@ def cmd_validate_dem(args) -> int:
 def cmd_bench(args) -> int:
     if args.what == "dem":
         from .bench.dem import main as bench_main
-        return bench_main(sizes=args.sizes, steps=args.steps, json_path=args.json)
+        return bench_main(sizes=args.sizes or [1000, 10000], steps=args.steps or 2000, json_path=args.json)
+    if args.what == "sph":
+        from .bench.sph import main as bench_main
+        return bench_main(sizes=args.sizes or [10000, 50000, 200000], steps=args.steps or 20, json_path=args.json)
     raise SystemExit(f"unknown benchmark {args.what!r}")
 
 
@@ -117,9 +126,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_validate_dem)
 
     p = sub.add_parser("bench", help="benchmarks (print a table, optionally write JSON)")
-    p.add_argument("what", choices=["dem"])
-    p.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000], help="sphere counts")
-    p.add_argument("--steps", type=int, default=2000, help="timed steps per size")
+    p.add_argument("what", choices=["dem", "sph"])
+    p.add_argument("--sizes", type=int, nargs="+", default=None,
+                   help="sphere counts (dem: 1000 10000) or particle counts (sph: 10000 50000 200000)")
+    p.add_argument("--steps", type=int, default=None, help="timed steps per size (dem: 2000, sph: 20)")
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.set_defaults(func=cmd_bench)
     return parser

@@ -17,8 +17,8 @@ from tqdm import tqdm
 from .dem import make_backend
 from .dem.backend import DEMBackend, SphereState
 from .dem.timestep import StepChoice, check_observed, choose_step
-from .output import SphereWriter
-from .scene import Scene
+from .output import RunWriter
+from .scene import Scene, SceneError
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,11 @@ def liggghts_paths(scene: Scene, out_dir: str | Path | None) -> tuple[Path, Path
     return directory / f"{stem}.liggghts.log", directory / f"{stem}.liggghts.in"
 
 
+def _output_path(scene: Scene, out_dir) -> Path:
+    directory = Path(out_dir) if out_dir is not None else Path(scene.output.directory)
+    return directory / f"{scene.output.name or scene.name}.h5"
+
+
 def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str | None = None,
               progress: bool | None = None, log=print, comm=None) -> RunResult:
     """Run ``scene`` to its end time; returns a :class:`RunResult`.
@@ -68,6 +73,66 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
     out_dir overrides ``output.directory``; backend_name overrides ``dem.backend``;
     progress: True/False forces the progress bar on/off, None shows it on a terminal only;
     comm: mpi4py communicator for LIGGGHTS. Under MPI only rank 0 writes and prints."""
+    if scene.fluid is not None and scene.spheres.count:
+        raise SceneError([("fluid", "fluid and spheres in one scene need the fluid-sediment coupling, which this "
+                                    "version does not have yet: run them as separate scenes")], source=scene.source)
+    if scene.fluid is not None:
+        return run_fluid(scene, out_dir, progress, log)
+    return run_dem(scene, out_dir, backend_name, progress, log, comm)
+
+
+def run_fluid(scene: Scene, out_dir, progress, log) -> "FluidRunResult":
+    """Run an SPH-only scene (see :class:`sph.solver.FluidSolver`)."""
+    from sph.solver import FluidSolver
+    solver = FluidSolver(scene)
+    writer = None
+    path = None
+
+    def fields():
+        return {"position": solver.x, "velocity": solver.v, "density": solver.rho, "pressure": solver.pressure(),
+                "kinetic_energy": solver.kinetic_energy(), "dt": solver.last_dt}
+    if scene.output.enabled:
+        path = _output_path(scene, out_dir)
+        attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": "sph", "source": scene.source,
+                 "effects": ",".join(scene.plan.effects), "h": scene.fluid.h, "c_s": scene.fluid.c_s}
+        writer = RunWriter(path, attrs, _toml_text(scene.raw), fluid_mass=solver.m)
+        writer.write(0.0, fluid=fields())
+    t_end = scene.numerics.t_end
+    interval = scene.output_interval
+    frames = max(1, math.ceil(t_end / interval - 1e-9))
+    start = time.perf_counter()
+    bar = tqdm(total=frames, unit="frame", disable=(None if progress is None else not progress), desc=scene.name,
+               leave=False)
+    try:
+        for k in range(frames):
+            solver.advance_to(min(t_end, (k + 1) * interval))
+            if writer is not None:
+                writer.write(solver.time, fluid=fields())
+            bar.update(1)
+    finally:
+        bar.close()
+        if writer is not None:
+            writer.close()
+    return FluidRunResult(output=path, steps=solver.steps, wall_seconds=time.perf_counter() - start,
+                          particles=solver.n, last_dt=solver.last_dt, solver=solver)
+
+
+@dataclass(frozen=True)
+class FluidRunResult:
+    """What an SPH run did: output file, steps, wall-clock seconds, particles, the last
+    step size (s), and the solver in its final state."""
+
+    output: Path | None
+    steps: int
+    wall_seconds: float
+    particles: int
+    last_dt: float
+    solver: object
+    rank: int = 0
+
+
+def run_dem(scene: Scene, out_dir, backend_name, progress, log, comm) -> RunResult:
+    """Run a DEM-only scene on a backend."""
     name = backend_name or scene.dem.backend
     choice = choose_step(scene)
     log_path, deck_path = liggghts_paths(scene, out_dir)
@@ -87,12 +152,11 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
     st = backend.state()
     stats = backend.contact_stats()
     if scene.output.enabled and rank == 0:
-        directory = Path(out_dir) if out_dir is not None else Path(scene.output.directory)
-        path = directory / f"{scene.output.name or scene.name}.h5"
+        path = _output_path(scene, out_dir)
         attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": name, "dt": choice.dt,
                  "source": scene.source, "effects": ",".join(scene.plan.effects)}
-        writer = SphereWriter(path, st, attrs, _toml_text(scene.raw))
-        writer.write(st, stats, st.kinetic_energy())
+        writer = RunWriter(path, attrs, _toml_text(scene.raw), spheres=st)
+        writer.write(st.time, spheres=st, stats=stats)
     t_end = scene.numerics.t_end
     interval = scene.output_interval
     frames = max(1, math.ceil(t_end / interval - 1e-9))
@@ -111,7 +175,7 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
             stats = backend.contact_stats()
             st = backend.state()
             if writer is not None:
-                writer.write(st, stats, st.kinetic_energy())
+                writer.write(st.time, spheres=st, stats=stats)
             new = check_observed(choice, stats.max_closing_speed, scene)
             if new is not choice:
                 if new.message:

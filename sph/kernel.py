@@ -8,8 +8,8 @@ cut-off (no 1.8 % jump) and renormalised to unit integral over the support:
 
 The gradient is ``grad_a W_ab = r_ab (dW/dr)/r`` with ``(dW/dr)/r = -2 C_d / h^(d+2) exp(-q^2)``,
 a smooth function of q^2: the pair loops need neither sqrt nor exp. ``exp(-q^2)`` is read
-from a table over q^2 in [0, 4] with linear interpolation (4096 intervals; largest error
-3e-8, i.e. 2e-6 of the value at the cut-off), because Numba's scalar exp would cap the
+from a table over q^2 in [0, 4] with linear interpolation (4096 intervals, 32 KiB; largest
+error 1.2e-7, i.e. 7e-6 of the value at the cut-off), because Numba's scalar exp would cap the
 pair rate (REFERENCES.md). Tested: unit integral, continuity, gradient against finite
 differences, table against exp.
 """

@@ -16,7 +16,9 @@ Pair sums for a real particle a over neighbours b (real or ghost) within 2h (SPE
   the reversed normal velocity makes it resist wall-normal motion).
 
 Each real particle sums over all its neighbours (both directions of a pair are computed),
-so the loop over particles runs in parallel without atomics.
+so the loop over particles runs in parallel without atomics. Particles are copied into
+cell order before the sums, so that neighbours are contiguous in memory and the three
+cells of a row are one range.
 """
 from __future__ import annotations
 
@@ -29,6 +31,8 @@ from coupler._numba import jit
 from .kernel import TABLE_SCALE
 
 jit_par = numba.njit(cache=True, nogil=True, parallel=True, fastmath=False)
+# the pair loop: contractions and reassociation allowed (no NaN/inf tricks are relied on)
+jit_fast = numba.njit(cache=True, nogil=True, parallel=True, fastmath={"contract", "reassoc", "nsz", "arcp"})
 
 
 @jit
@@ -100,11 +104,12 @@ def count_wall_ghosts(x, n, wall_p, wall_n, reach):
 
 
 @jit
-def fill_wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho0, B, out_x, out_v, out_rho, out_p,
-                     out_m):
+def fill_wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho0, B, no_slip, out_x, out_v, out_rho,
+                     out_p, out_m):
     """Write the ghosts after the n real particles in out_* (which start with copies of the
     real ones). A ghost is its parent mirrored across the wall: position mirrored, normal
-    velocity reversed, tangential kept (free slip) **[choice]**, same mass; pressure
+    velocity reversed, tangential kept (free slip, default) or reversed too (no slip), same
+    mass; pressure
     ``p + rho g.(x' - x)`` when ``hydro`` (the hydrostatic correction, SPEC section 3
     optional) else p, density from the inverse Tait law. Corner ghosts mirror across two
     walls. Returns the total count (real + ghosts)."""
@@ -136,6 +141,8 @@ def fill_wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho
                     vx -= 2.0 * vn * nx
                     vy -= 2.0 * vn * ny
                     vz -= 2.0 * vn * nz
+                if no_slip:  # tangential reversed too: the ghost moves against its parent
+                    vx, vy, vz = -v[i, 0], -v[i, 1], -v[i, 2]
                 out_x[g, 0], out_x[g, 1], out_x[g, 2] = gx, gy, gz
                 out_v[g, 0], out_v[g, 1], out_v[g, 2] = vx, vy, vz
                 pg = p[i]
@@ -149,27 +156,40 @@ def fill_wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho
     return g
 
 
-@jit_par
-def pair_sums(x, v, rho, p, m, n_real, n_all, order, start, nc, lo, size, dim, h, cw, cg, alpha, beta, c_s,
+@jit
+def gather_sorted(order, n_all, x, v, rho, p, m, xs, vs, rhos, prs, mrs, ms):
+    """Copy particles into cell order (so each cell's particles are contiguous in memory)
+    with the per-particle factors p/rho^2 and m/rho."""
+    for q in range(n_all):
+        b = order[q]
+        for k in range(3):
+            xs[q, k] = x[b, k]
+            vs[q, k] = v[b, k]
+        rhos[q] = rho[b]
+        prs[q] = p[b] / (rho[b] * rho[b])
+        mrs[q] = m[b] / rho[b]
+        ms[q] = m[b]
+
+
+@jit_fast
+def pair_sums(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta, c_s,
               use_av, table, acc, drho):
-    """Pair sums of all real particles (see module doc) into acc (N, 3) and drho (N,)."""
+    """Pair sums (see module doc) over particles in cell order (``gather_sorted``); results
+    are written for the real particles (order[q] < n_real) at their original index."""
     ndim = 3 if dim == 3 else 2
     zr = 1 if ndim == 3 else 0
     h2 = h * h
     cut2 = 4.0 * h2
-    inv_h2 = 1.0 / h2
+    scale = TABLE_SCALE / h2
     eps = 0.01 * h2
-    # per-particle factors (over all, ghosts included)
-    pr = np.empty(n_all)
-    mr = np.empty(n_all)
-    for b in range(n_all):
-        pr[b] = p[b] / (rho[b] * rho[b])
-        mr[b] = m[b] / rho[b]
-    for a in numba.prange(n_real):
-        xa, ya, za = x[a, 0], x[a, 1], x[a, 2]
-        vxa, vya, vza = v[a, 0], v[a, 1], v[a, 2]
-        pra = pr[a]
-        rhoa = rho[a]
+    for a in numba.prange(n_all):
+        ia = order[a]
+        if ia >= n_real:
+            continue
+        xa, ya, za = xs[a, 0], xs[a, 1], xs[a, 2]
+        vxa, vya, vza = vs[a, 0], vs[a, 1], vs[a, 2]
+        pra = prs[a]
+        rhoa = rhos[a]
         cx = min(int((xa - lo[0]) / size), nc[0] - 1)
         cy = min(int((ya - lo[1]) / size), nc[1] - 1)
         cz = min(int((za - lo[2]) / size), nc[2] - 1) if ndim == 3 else 0
@@ -185,40 +205,38 @@ def pair_sums(x, v, rho, p, m, n_real, n_all, order, start, nc, lo, size, dim, h
                 y = cy + dyc
                 if y < 0 or y >= nc[1]:
                     continue
-                for dxc in range(-1, 2):
-                    xc = cx + dxc
-                    if xc < 0 or xc >= nc[0]:
+                row = (z * nc[1] + y) * nc[0]
+                # the three cells of a row are contiguous: one range of particles
+                c0 = row + max(cx - 1, 0)
+                c1 = row + min(cx + 1, nc[0] - 1)
+                for b in range(start[c0], start[c1 + 1]):
+                    dx = xa - xs[b, 0]
+                    dy = ya - xs[b, 1]
+                    dz = za - xs[b, 2]
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if r2 >= cut2 or b == a:
                         continue
-                    c = (z * nc[1] + y) * nc[0] + xc
-                    for q in range(start[c], start[c + 1]):
-                        b = order[q]
-                        dx = xa - x[b, 0]
-                        dy = ya - x[b, 1]
-                        dz = za - x[b, 2]
-                        r2 = dx * dx + dy * dy + dz * dz
-                        if r2 >= cut2 or b == a:
-                            continue
-                        t = r2 * inv_h2 * TABLE_SCALE
-                        k = int(t)
-                        f = t - k
-                        gw = cg * (table[k] + f * (table[k + 1] - table[k]))
-                        dvx = vxa - v[b, 0]
-                        dvy = vya - v[b, 1]
-                        dvz = vza - v[b, 2]
-                        vr = dvx * dx + dvy * dy + dvz * dz
-                        dr += mr[b] * gw * vr
-                        coef = pra + pr[b]
-                        if use_av and vr < 0.0:
-                            mu = h * vr / (r2 + eps)
-                            coef += (-alpha * c_s * mu + beta * mu * mu) / (0.5 * (rhoa + rho[b]))
-                        coef *= m[b] * gw
-                        ax -= coef * dx
-                        ay -= coef * dy
-                        az -= coef * dz
-        acc[a, 0] = ax
-        acc[a, 1] = ay
-        acc[a, 2] = az
-        drho[a] = rhoa * dr
+                    t = r2 * scale
+                    k = int(t)
+                    f = t - k
+                    gw = cg * (table[k] + f * (table[k + 1] - table[k]))
+                    dvx = vxa - vs[b, 0]
+                    dvy = vya - vs[b, 1]
+                    dvz = vza - vs[b, 2]
+                    vr = dvx * dx + dvy * dy + dvz * dz
+                    dr += mrs[b] * gw * vr
+                    coef = pra + prs[b]
+                    if use_av and vr < 0.0:
+                        mu = h * vr / (r2 + eps)
+                        coef += (-alpha * c_s * mu + beta * mu * mu) / (0.5 * (rhoa + rhos[b]))
+                    coef *= ms[b] * gw
+                    ax -= coef * dx
+                    ay -= coef * dy
+                    az -= coef * dz
+        acc[ia, 0] = ax
+        acc[ia, 1] = ay
+        acc[ia, 2] = az
+        drho[ia] = rhoa * dr
 
 
 @jit

@@ -60,6 +60,7 @@ class FluidSolver:
         self.wall_n = np.ascontiguousarray(scene.walls.normal, dtype=float).reshape(-1, 3)
         self.wall_k, self.wall_d0 = fl.wall_k, fl.wall_d0
         self.hydro = fl.ghost_hydrostatic
+        self.no_slip = fl.no_slip
         self.time = 0.0
         self.steps = 0
         self.last_dt = 0.0
@@ -80,6 +81,12 @@ class FluidSolver:
             self.erho = np.zeros(cap)
             self.ep = np.zeros(cap)
             self.em = np.zeros(cap)
+            self.sx = np.zeros((cap, 3))
+            self.sv = np.zeros((cap, 3))
+            self.srho = np.zeros(cap)
+            self.spr = np.zeros(cap)
+            self.smr = np.zeros(cap)
+            self.sm = np.zeros(cap)
             self._cap = cap
 
     def rates(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray) -> Rates:
@@ -98,11 +105,13 @@ class FluidSolver:
         em[:n] = self.m
         if n_ghost:
             K.fill_wall_ghosts(x, v, rho, self.p, self.m, n, self.wall_p, self.wall_n, reach, self.gravity,
-                               self.hydro, self.rho0, self.B, ex, ev, erho, ep, em)
+                               self.hydro, self.rho0, self.B, self.no_slip, ex, ev, erho, ep, em)
             self.counters["ghosts_made"] += n_ghost
         order, start, nc, lo, size = K.cell_sort(ex, total, 2.0 * self.h, self.dim)
-        K.pair_sums(ex, ev, erho, ep, em, n, total, order, start, nc, lo, size, self.dim, self.h, self.cw, self.cg,
-                    self.alpha, self.beta, self.c_s, self.use_av, EXP_TABLE, self.acc, self.drho)
+        K.gather_sorted(order, total, ex, ev, erho, ep, em, self.sx, self.sv, self.srho, self.spr, self.smr, self.sm)
+        K.pair_sums(self.sx, self.sv, self.srho, self.spr, self.smr, self.sm, order, n, total, start, nc, lo, size,
+                    self.dim, self.h, self.cg, self.alpha, self.beta, self.c_s, self.use_av, EXP_TABLE, self.acc,
+                    self.drho)
         if self.use_av:
             self.counters["artificial_viscosity"] += 1
         acc = self.acc

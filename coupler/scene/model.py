@@ -96,6 +96,7 @@ class Fluid:
     wall_k: float
     wall_d0: float
     u_ref: float
+    no_slip: bool = False
 
     @property
     def count(self) -> int:

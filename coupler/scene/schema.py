@@ -183,6 +183,8 @@ class SPHSpec:
     ``artificial_viscosity``). beta_s: step factor of (P6).
     ghost_pressure: wall ghosts take their parent's pressure plus the hydrostatic difference
     ("hydrostatic", default) or the parent's pressure ("copy").
+    wall_slip: wall ghosts keep their parent's tangential velocity ("free", default) or
+    reverse it ("no_slip": the walls then resist shear through the artificial viscosity).
     wall_repulsion_force: k (N; N/m in 2D) of the plane MLJ law; default 10 rho0 u_ref^2
     s^(d-1), enough to stop a particle arriving at u_ref within wall_repulsion_distance
     (default s/2, so particles resting one half-spacing off a wall feel nothing).
@@ -197,6 +199,7 @@ class SPHSpec:
     beta: Annotated[float, Strict(), Field(ge=0.0)] = 0.0
     beta_s: Annotated[float, Strict(), Field(ge=0.125, le=0.5)] = 0.25
     ghost_pressure: Literal["hydrostatic", "copy"] = "hydrostatic"
+    wall_slip: Literal["free", "no_slip"] = "free"
     wall_repulsion_force: Optional[Positive] = None
     wall_repulsion_distance: Optional[Positive] = None
 

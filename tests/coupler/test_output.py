@@ -3,6 +3,7 @@ import tomllib
 import xml.etree.ElementTree as ET
 
 import h5py
+import pytest
 import numpy as np
 
 from coupler.runner import run_scene
@@ -31,12 +32,33 @@ def test_collision_output_layout_and_xdmf(tmp_path):
         scene_back = tomllib.loads(f["scene_toml"][()].decode())
         assert scene_back["numerics"]["output_interval"] == 2.5e-4
     root = ET.parse(result.output.with_suffix(".xdmf")).getroot()
+    frames = root.findall(".//Grid[@CollectionType='Spatial']")
+    assert len(frames) == 5
+    assert float(frames[-1].find("Time").get("Value")) == 1e-3
     grids = root.findall(".//Grid[@GridType='Uniform']")
-    assert len(grids) == 5
-    assert [float(g.find("Time").get("Value")) for g in grids][-1] == 1e-3
+    assert len(grids) == 5 and all(g.get("Name") == "spheres" for g in grids)
     names = {a.get("Name") for a in grids[0].findall("Attribute")}
     assert {"velocity", "omega", "force", "radius", "mass", "id"} <= names
     item = grids[3].find("Geometry/DataItem")
     start = item.find("DataItem").text.split()
     assert start[:3] == ["3", "0", "0"]
     assert item.findall("DataItem")[1].text == f"{result.output.name}:/spheres/position"
+
+
+def test_fluid_output_layout_and_xdmf(tmp_path):
+    scene = load_scene("hydrostatic_tank", ["numerics.t_end=0.02", "numerics.output_interval=0.01"])
+    result = run_scene(scene, out_dir=tmp_path, progress=False)
+    with h5py.File(result.output) as f:
+        g = f["fluid"]
+        assert g["position"].shape == (3, 800, 3) and g["density"].shape == (3, 800)
+        np.testing.assert_allclose(g["time"][:], [0.0, 0.01, 0.02], atol=1e-12)
+        np.testing.assert_allclose(g["mass"][:], 1000.0 * 0.01 ** 2)
+        # pressure at the bottom layer ~ rho g (H - s/2)
+        bottom = g["position"][0, :, 1] < 0.01
+        assert g["pressure"][0][bottom].mean() == pytest.approx(1000 * 9.81 * 0.195, rel=1e-3)
+        assert "spheres" not in f
+    root = ET.parse(result.output.with_suffix(".xdmf")).getroot()
+    grids = root.findall(".//Grid[@Name='fluid']")
+    assert len(grids) == 3
+    names = {a.get("Name") for a in grids[0].findall("Attribute")}
+    assert names == {"velocity", "density", "pressure"}

@@ -1,0 +1,76 @@
+"""Hydrostatic tank (2D, 1 s at rest) and a coarse 3D tank.
+
+Measured where: particles more than 0.05 m from the side walls, in horizontal bins 1.5 cm
+high at depths 0.05, 0.10, 0.15 m (H = 0.2 m), pressure averaged over 11 snapshots in
+t = 0.5 ... 1.0 s (after the start-up acoustics). Measured: errors +0.6 %, +1.5 %, +1.6 %
+of rho0 g depth (alpha 0.3; +0.1 %, +0.9 %, +1.3 % at alpha 1). The remaining bias grows with
+depth: with the SPEC's mass rho0 s^d and a lattice at hydrostatic density, particles at
+depth start ~1 % too sparse for their density, and settle by compressing a little more.
+The test asserts 2.5 % (a factor-two slip in g, rho0 or B shows as 50 % or more).
+"""
+import numpy as np
+import pytest
+
+from coupler.scene import load_scene
+from sph.solver import FluidSolver
+
+H, G = 0.2, 9.81
+
+
+def test_tank_at_rest_for_one_second():
+    scene = load_scene("hydrostatic_tank", ["sph.alpha=0.3"])
+    f = FluidSolver(scene)
+    depths = np.array([0.05, 0.10, 0.15])
+    p_sum = np.zeros(3)
+    ke = []
+    worst_step_ratio = 0.0
+    t = 0.0
+    while f.time < 1.0 - 1e-12:
+        dt = f.step(dt_limit=1.0 - f.time)
+        worst_step_ratio = max(worst_step_ratio, dt / f.last_p6)
+        if f.time >= 0.5 - 1e-9 and abs((f.time - 0.5) / 0.05 - round((f.time - 0.5) / 0.05)) < 1e-6:
+            pass
+        ke.append(f.kinetic_energy())
+    # pressures: sample 11 snapshots over 0.5 ... 1.0 s in a second, identical run
+    g = FluidSolver(scene)
+    g.advance_to(0.5)
+    for k in range(11):
+        g.advance_to(0.5 + 0.05 * k)
+        p = g.pressure()
+        x, y = g.x[:, 0], g.x[:, 1]
+        for j, d in enumerate(depths):
+            sel = (np.abs(y - (H - d)) < 0.0075) & (x > 0.05) & (x < 0.35)
+            p_sum[j] += p[sel].mean()
+    p_mean = p_sum / 11
+    rel = (p_mean - 1000.0 * G * depths) / (1000.0 * G * depths)
+    assert np.abs(rel).max() < 0.025, rel
+    # no particle left the tank, nothing blew up
+    lo, hi = scene.lo[:2], scene.hi[:2]
+    assert np.isfinite(f.x).all() and (f.x[:, :2] > lo).all() and (f.x[:, :2] < hi).all()
+    # at rest: kinetic energy below 1e-4 of the potential energy scale m g H (~78 J/m)
+    assert max(ke) < 1e-4 * f.m.sum() * G * H
+    # the step never exceeded (P6)
+    assert worst_step_ratio <= 1.0 + 1e-12
+    # hydrostatic density within 0.5 % of the reference everywhere (SPEC)
+    rho_ref = 1000.0 * (1 + 1000.0 * G * (H - g.x[:, 1]).clip(0) / scene.fluid.B) ** (1 / 7)
+    assert np.abs(g.rho / rho_ref - 1).max() < 5e-3
+
+
+def test_coarse_3d_tank():
+    raw_over = []
+    scene = load_scene("hydrostatic_tank", raw_over)  # 2D file as a template for the check below
+    from helpers import scene_dict
+    from coupler.scene import build_scene
+    raw = scene_dict(dim=3, effects=["gravity", "sph", "artificial_viscosity", "wall_ghosts", "wall_repulsion"],
+                     materials={}, domain={"lo": [0.0, 0.0, 0.0], "hi": [0.2, 0.2, 0.3], "walls": True},
+                     fluid=[{"lo": [0.0, 0.0, 0.0], "hi": [0.2, 0.2, 0.2]}],
+                     sph={"spacing": 0.02, "u_ref": 1.4, "alpha": 0.3}, numerics={"t_end": 0.3})
+    f = FluidSolver(build_scene(raw))
+    assert f.n == 1000
+    f.advance_to(0.3)
+    p = f.pressure()
+    z = f.x[:, 2]
+    sel = (np.abs(z - 0.1) < 0.015) & (np.abs(f.x[:, 0] - 0.1) < 0.06) & (np.abs(f.x[:, 1] - 0.1) < 0.06)
+    assert p[sel].mean() == pytest.approx(1000 * G * 0.1, rel=0.05)
+    assert (f.x[:, 2] > 0).all() and np.isfinite(f.x).all()
+    assert f.kinetic_energy() < 1e-3 * f.m.sum() * G * H
