@@ -15,10 +15,9 @@ Pair sums for a real particle a over neighbours b (real or ghost) within 2h (SPE
   fluid-ghost pairs too (it is the walls' only friction, and a mirrored ghost moving with
   the reversed normal velocity makes it resist wall-normal motion).
 
-Each real particle sums over all its neighbours (both directions of a pair are computed),
-so the loop over particles runs in parallel without atomics. Particles are copied into
-cell order before the sums, so that neighbours are contiguous in memory and the three
-cells of a row are one range.
+Particles are copied into cell order before the sums, so that neighbours are contiguous in
+memory and the three cells of a row are one range. Each pair is computed once; threads
+own ranges of cells and add into private buffers, summed at the end (no atomics).
 """
 from __future__ import annotations
 
@@ -171,74 +170,6 @@ def gather_sorted(order, n_all, x, v, rho, p, m, xs, vs, rhos, prs, mrs, ms):
         ms[q] = m[b]
 
 
-@jit_fast
-def pair_sums(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta, c_s,
-              use_av, table, acc, drho):
-    """Pair sums (see module doc) over particles in cell order (``gather_sorted``); results
-    are written for the real particles (order[q] < n_real) at their original index."""
-    ndim = 3 if dim == 3 else 2
-    zr = 1 if ndim == 3 else 0
-    h2 = h * h
-    cut2 = 4.0 * h2
-    scale = TABLE_SCALE / h2
-    eps = 0.01 * h2
-    for a in numba.prange(n_all):
-        ia = order[a]
-        if ia >= n_real:
-            continue
-        xa, ya, za = xs[a, 0], xs[a, 1], xs[a, 2]
-        vxa, vya, vza = vs[a, 0], vs[a, 1], vs[a, 2]
-        pra = prs[a]
-        rhoa = rhos[a]
-        cx = min(int((xa - lo[0]) / size), nc[0] - 1)
-        cy = min(int((ya - lo[1]) / size), nc[1] - 1)
-        cz = min(int((za - lo[2]) / size), nc[2] - 1) if ndim == 3 else 0
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        dr = 0.0
-        for dzc in range(-zr, zr + 1):
-            z = cz + dzc
-            if z < 0 or z >= nc[2]:
-                continue
-            for dyc in range(-1, 2):
-                y = cy + dyc
-                if y < 0 or y >= nc[1]:
-                    continue
-                row = (z * nc[1] + y) * nc[0]
-                # the three cells of a row are contiguous: one range of particles
-                c0 = row + max(cx - 1, 0)
-                c1 = row + min(cx + 1, nc[0] - 1)
-                for b in range(start[c0], start[c1 + 1]):
-                    dx = xa - xs[b, 0]
-                    dy = ya - xs[b, 1]
-                    dz = za - xs[b, 2]
-                    r2 = dx * dx + dy * dy + dz * dz
-                    if r2 >= cut2 or b == a:
-                        continue
-                    t = r2 * scale
-                    k = int(t)
-                    f = t - k
-                    gw = cg * (table[k] + f * (table[k + 1] - table[k]))
-                    dvx = vxa - vs[b, 0]
-                    dvy = vya - vs[b, 1]
-                    dvz = vza - vs[b, 2]
-                    vr = dvx * dx + dvy * dy + dvz * dz
-                    dr += mrs[b] * gw * vr
-                    coef = pra + prs[b]
-                    if use_av and vr < 0.0:
-                        mu = h * vr / (r2 + eps)
-                        coef += (-alpha * c_s * mu + beta * mu * mu) / (0.5 * (rhoa + rhos[b]))
-                    coef *= ms[b] * gw
-                    ax -= coef * dx
-                    ay -= coef * dy
-                    az -= coef * dz
-        acc[ia, 0] = ax
-        acc[ia, 1] = ay
-        acc[ia, 2] = az
-        drho[ia] = rhoa * dr
-
-
 @jit
 def wall_repulsion(x, m, n, wall_p, wall_n, d0, k_force, acc):
     """Plane MLJ (SPEC section 3, r_s -> infinity): a particle at distance d < d0 from a
@@ -269,3 +200,131 @@ def pressures(rho, n, rho0, B, out):
         x = rho[i] / rho0
         x2 = x * x
         out[i] = B * (x2 * x2 * x2 * x - 1.0)
+
+
+@jit
+def chunk_bounds(start, n_all, chunks):
+    """Cell indices splitting the cell-ordered particles into ``chunks`` ranges of about
+    equal particle count (boundaries fall on cell boundaries)."""
+    ncell = start.shape[0] - 1
+    out = np.empty(chunks + 1, dtype=np.int64)
+    out[0] = 0
+    c = 0
+    for t in range(1, chunks):
+        target = t * n_all // chunks
+        while c < ncell and start[c] < target:
+            c += 1
+        out[t] = c
+    out[chunks] = ncell
+    return out
+
+
+@jit_fast
+def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta,
+                   c_s, use_av, table, bounds, buf, acc, drho):
+    """The pair sums of the module doc over particles in cell order (``gather_sorted``), each
+    pair computed once and added to both particles (half the pair work); results go to the
+    real particles (order[q] < n_real) at their original index. Thread t walks the cells ``bounds[t]:bounds[t+1]`` and
+    writes only to ``buf[t]`` (N x 4: acceleration, density rate), so threads never write
+    the same memory; the buffers are summed at the end. For a cell, the pairs are those
+    with the particles after it in its own cell and the next cell of its row, then the three
+    cells of the next row (2D), or of the next row and of the three rows of the next plane
+    (3D): every neighbouring cell pair exactly once."""
+    chunks = bounds.shape[0] - 1
+    ndim = 3 if dim == 3 else 2
+    h2 = h * h
+    cut2 = 4.0 * h2
+    scale = TABLE_SCALE / h2
+    eps = 0.01 * h2
+    for t in numba.prange(chunks):
+        for q in range(n_all):
+            buf[t, q, 0] = 0.0
+            buf[t, q, 1] = 0.0
+            buf[t, q, 2] = 0.0
+            buf[t, q, 3] = 0.0
+        for c in range(bounds[t], bounds[t + 1]):
+            cx = c % nc[0]
+            cy = (c // nc[0]) % nc[1]
+            cz = c // (nc[0] * nc[1])
+            for a in range(start[c], start[c + 1]):
+                ra = order[a] < n_real
+                xa, ya, za = xs[a, 0], xs[a, 1], xs[a, 2]
+                vxa, vya, vza = vs[a, 0], vs[a, 1], vs[a, 2]
+                pra = prs[a]
+                rhoa = rhos[a]
+                ax = 0.0
+                ay = 0.0
+                az = 0.0
+                dr = 0.0
+                # ranges: (same row, forward), next row (3 cells), and in 3D the next plane
+                nranges = 2 if ndim == 2 else 5
+                for rr in range(nranges):
+                    if rr == 0:
+                        b0 = a + 1
+                        b1 = start[c + 1 + (1 if cx + 1 < nc[0] else 0)]
+                    else:
+                        if rr == 1:
+                            yy, zz = cy + 1, cz
+                        else:
+                            yy, zz = cy + rr - 3, cz + 1  # rows y-1, y, y+1 of plane z+1
+                        if yy < 0 or yy >= nc[1] or zz >= nc[2]:
+                            continue
+                        row = (zz * nc[1] + yy) * nc[0]
+                        b0 = start[row + max(cx - 1, 0)]
+                        b1 = start[row + min(cx + 1, nc[0] - 1) + 1]
+                    for b in range(b0, b1):
+                        rb = order[b] < n_real
+                        if not (ra or rb):
+                            continue
+                        dx = xa - xs[b, 0]
+                        dy = ya - xs[b, 1]
+                        dz = za - xs[b, 2]
+                        r2 = dx * dx + dy * dy + dz * dz
+                        if r2 >= cut2:
+                            continue
+                        tt = r2 * scale
+                        k = int(tt)
+                        f = tt - k
+                        gw = cg * (table[k] + f * (table[k + 1] - table[k]))
+                        dvx = vxa - vs[b, 0]
+                        dvy = vya - vs[b, 1]
+                        dvz = vza - vs[b, 2]
+                        vr = (dvx * dx + dvy * dy + dvz * dz) * gw
+                        coef = pra + prs[b]
+                        if use_av and vr > 0.0:  # u_ab . r_ab < 0 (gw < 0)
+                            mu = h * vr / (gw * (r2 + eps))
+                            coef += (-alpha * c_s * mu + beta * mu * mu) / (0.5 * (rhoa + rhos[b]))
+                        coef *= gw
+                        if ra:
+                            cb = coef * ms[b]
+                            ax -= cb * dx
+                            ay -= cb * dy
+                            az -= cb * dz
+                            dr += mrs[b] * vr
+                        if rb:
+                            ca = coef * ms[a]
+                            buf[t, b, 0] += ca * dx
+                            buf[t, b, 1] += ca * dy
+                            buf[t, b, 2] += ca * dz
+                            buf[t, b, 3] += mrs[a] * vr
+                buf[t, a, 0] += ax
+                buf[t, a, 1] += ay
+                buf[t, a, 2] += az
+                buf[t, a, 3] += dr
+    for q in numba.prange(n_all):
+        ia = order[q]
+        if ia >= n_real:
+            continue
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        sd = 0.0
+        for t in range(chunks):
+            sx += buf[t, q, 0]
+            sy += buf[t, q, 1]
+            sz += buf[t, q, 2]
+            sd += buf[t, q, 3]
+        acc[ia, 0] = sx
+        acc[ia, 1] = sy
+        acc[ia, 2] = sz
+        drho[ia] = rhos[q] * sd

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from coupler.scene import Scene
@@ -68,6 +69,7 @@ class FluidSolver:
         self.counters = {"evaluations": 0, "ghosts_made": 0, "wall_repulsion": 0, "gravity": 0,
                          "artificial_viscosity": 0}
         self._cap = 0
+        self._buf = None
         self.p = np.empty(self.n)
         self.acc = np.zeros((self.n, 3))
         self.drho = np.zeros(self.n)
@@ -109,9 +111,13 @@ class FluidSolver:
             self.counters["ghosts_made"] += n_ghost
         order, start, nc, lo, size = K.cell_sort(ex, total, 2.0 * self.h, self.dim)
         K.gather_sorted(order, total, ex, ev, erho, ep, em, self.sx, self.sv, self.srho, self.spr, self.smr, self.sm)
-        K.pair_sums(self.sx, self.sv, self.srho, self.spr, self.smr, self.sm, order, n, total, start, nc, lo, size,
-                    self.dim, self.h, self.cg, self.alpha, self.beta, self.c_s, self.use_av, EXP_TABLE, self.acc,
-                    self.drho)
+        threads = numba.get_num_threads()
+        bounds = K.chunk_bounds(start, total, threads)
+        if self._buf is None or self._buf.shape[0] != threads or self._buf.shape[1] < total:
+            self._buf = np.empty((threads, max(total, self._cap), 4))
+        K.pair_sums_half(self.sx, self.sv, self.srho, self.spr, self.smr, self.sm, order, n, total, start, nc, lo,
+                         size, self.dim, self.h, self.cg, self.alpha, self.beta, self.c_s, self.use_av, EXP_TABLE,
+                         bounds, self._buf, self.acc, self.drho)
         if self.use_av:
             self.counters["artificial_viscosity"] += 1
         acc = self.acc

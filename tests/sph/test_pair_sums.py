@@ -1,0 +1,47 @@
+"""The Numba pair sums against a slow, plainly written reference (all pairs, NumPy)."""
+import numpy as np
+import pytest
+
+from coupler.scene import build_scene
+from helpers import scene_dict
+from sph.eos import tait_pressure
+from sph.kernel import dW_over_r
+from sph.solver import FluidSolver
+
+
+def reference(x, v, rho, m, p, h, dim, alpha, c_s):
+    n = len(rho)
+    acc = np.zeros((n, 3))
+    drho = np.zeros(n)
+    for a in range(n):
+        r = x[a] - x
+        r2 = (r * r).sum(axis=1)
+        near = (r2 < 4 * h * h) & (np.arange(n) != a)
+        gw = dW_over_r(np.sqrt(r2[near]), h, dim)[:, None] * r[near]  # grad_a W_ab
+        u = v[a] - v[near]
+        drho[a] = rho[a] * np.sum(m[near] / rho[near] * (u * gw).sum(axis=1))
+        vr = (u * r[near]).sum(axis=1)
+        mu = h * vr / (r2[near] + 0.01 * h * h)
+        pi = np.where(vr < 0, -alpha * c_s * mu / (0.5 * (rho[a] + rho[near])), 0.0)
+        coef = m[near] * (p[a] / rho[a] ** 2 + p[near] / rho[near] ** 2 + pi)
+        acc[a] = -(coef[:, None] * gw).sum(axis=0)
+    return acc, drho
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_pair_sums_match_reference(dim):
+    lo, hi = [0.0] * dim, [0.06] * dim
+    raw = scene_dict(dim=dim, effects=["sph", "artificial_viscosity"], materials={},
+                     domain={"lo": [-1.0] * dim, "hi": [1.0] * dim}, fluid=[{"lo": lo, "hi": hi}],
+                     sph={"spacing": 0.01, "u_ref": 1.0, "alpha": 0.2})
+    f = FluidSolver(build_scene(raw))
+    rng = np.random.default_rng(dim)
+    f.x[:, :dim] += rng.uniform(-0.003, 0.003, (f.n, dim))
+    f.v[:, :dim] = rng.normal(0, 0.5, (f.n, dim))
+    f.rho = 1000.0 * (1 + rng.uniform(-0.01, 0.01, f.n))
+    got = f.rates(f.x, f.v, f.rho)
+    p = np.array([tait_pressure(r, 1000.0, f.B) for r in f.rho])
+    acc, drho = reference(f.x, f.v, f.rho, f.m, p, f.h, dim, 0.2, f.c_s)
+    # the kernel table (relative error 1e-7) is the only difference: 1e-6 of the largest term
+    np.testing.assert_allclose(got.acc, acc, rtol=1e-5, atol=1e-6 * np.abs(acc).max())
+    np.testing.assert_allclose(got.drho, drho, rtol=1e-5, atol=1e-6 * np.abs(drho).max())
