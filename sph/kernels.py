@@ -155,11 +155,11 @@ def fill_wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho
     return g
 
 
-@jit
+@jit_par
 def gather_sorted(order, n_all, x, v, rho, p, m, xs, vs, rhos, prs, mrs, ms):
     """Copy particles into cell order (so each cell's particles are contiguous in memory)
     with the per-particle factors p/rho^2 and m/rho."""
-    for q in range(n_all):
+    for q in numba.prange(n_all):
         b = order[q]
         for k in range(3):
             xs[q, k] = x[b, k]
@@ -328,3 +328,42 @@ def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, 
         acc[ia, 1] = sy
         acc[ia, 2] = sz
         drho[ia] = rhos[q] * sd
+
+
+@jit
+def add_body_force_and_max(acc, n, g):
+    """acc += g for the n real particles; returns the largest |acc| (m/s^2)."""
+    best = 0.0
+    for i in range(n):
+        acc[i, 0] += g[0]
+        acc[i, 1] += g[1]
+        acc[i, 2] += g[2]
+        a = acc[i, 0] ** 2 + acc[i, 1] ** 2 + acc[i, 2] ** 2
+        if a > best:
+            best = a
+    return math.sqrt(best)
+
+
+@jit
+def max_speed(v, n):
+    """Largest |v| (m/s) of the first n particles."""
+    best = 0.0
+    for i in range(n):
+        s = v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2
+        if s > best:
+            best = s
+    return math.sqrt(best)
+
+
+@jit
+def leapfrog_update(x0, v0, r0, vel, acc, drho, dt, x, v, r, planar):
+    """x = x0 + dt vel, v = v0 + dt acc, rho = rho0 + dt drho (the predictor with dt/2 and
+    vel = v0, the corrector's phi_{n+1} = phi_n + dt F(phi_h) with vel = v_h)."""
+    for i in range(x0.shape[0]):
+        for k in range(3):
+            x[i, k] = x0[i, k] + dt * vel[i, k]
+            v[i, k] = v0[i, k] + dt * acc[i, k]
+        if planar:
+            x[i, 2] = 0.0
+            v[i, 2] = 0.0
+        r[i] = r0[i] + dt * drho[i]

@@ -125,16 +125,15 @@ class FluidSolver:
             K.wall_repulsion(x, self.m, n, self.wall_p, self.wall_n, self.wall_d0, self.wall_k, acc)
             self.counters["wall_repulsion"] += 1
         if self.gravity.any():
-            acc += self.gravity
             self.counters["gravity"] += 1
+        a_max = K.add_body_force_and_max(acc, n, self.gravity)
         self.counters["evaluations"] += 1
-        a_max = float(np.sqrt((acc * acc).sum(axis=1)).max()) if n else 0.0
-        return Rates(acc=acc.copy(), drho=self.drho.copy(), a_max=a_max, n_ghosts=n_ghost)
+        return Rates(acc=acc.copy(), drho=self.drho.copy(), a_max=float(a_max), n_ghosts=n_ghost)
 
     # ---------------------------------------------------------------- stepping
     def p6_step(self, a_max: float) -> float:
         """(P6) step (s) for the current velocities and the given largest acceleration."""
-        u = float(np.sqrt((self.v * self.v).sum(axis=1)).max()) if self.n else 0.0
+        u = float(K.max_speed(self.v, self.n))
         u_max = max(u, self.c_s)
         dt = self.h / u_max
         if a_max > 0.0:
@@ -150,18 +149,14 @@ class FluidSolver:
         self.last_p6 = dt
         if dt_limit is not None:
             dt = min(dt, dt_limit)
-        half = 0.5 * dt
-        xh = x0 + half * v0
-        vh = v0 + half * f0.acc
-        rh = r0 + half * f0.drho
+        xh, vh, rh = np.empty_like(x0), np.empty_like(v0), np.empty_like(r0)
+        planar = self.dim == 2
+        K.leapfrog_update(x0, v0, r0, v0, f0.acc, f0.drho, 0.5 * dt, xh, vh, rh, planar)
         fh = self.rates(xh, vh, rh)
-        # corrector phi_h = phi_n + dt/2 F(phi_h), then phi_{n+1} = 2 phi_h - phi_n
-        self.x = x0 + dt * vh
-        self.v = v0 + dt * fh.acc
-        self.rho = r0 + dt * fh.drho
-        if self.dim == 2:
-            self.x[:, 2] = 0.0
-            self.v[:, 2] = 0.0
+        # corrector phi_h = phi_n + dt/2 F(phi_h), then phi_{n+1} = 2 phi_h - phi_n = phi_n + dt F(phi_h)
+        x1, v1, r1 = np.empty_like(x0), np.empty_like(v0), np.empty_like(r0)
+        K.leapfrog_update(x0, v0, r0, vh, fh.acc, fh.drho, dt, x1, v1, r1, planar)
+        self.x, self.v, self.rho = x1, v1, r1
         self.time += dt
         self.steps += 1
         self.last_dt = dt
