@@ -62,7 +62,8 @@ case "$cmd" in
     setup) setup ;;
     run)
         setup
-        exec $PYTHON -m coupler.cli run "${@:-pile}" ;;
+        if [ $# -eq 0 ]; then set -- pile --dem auto; fi
+        exec $PYTHON -m coupler.cli run "$@" ;;
     test)
         setup
         exec $PYTHON -m pytest "$@" ;;

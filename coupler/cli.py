@@ -31,6 +31,14 @@ def cmd_run(args) -> int:
     from .scene import load_scene
     scene = load_scene(args.scene, args.overrides)
     backend = args.dem or scene.dem.backend
+    if backend == "auto":
+        from .dem import available_backends
+        backend = "liggghts" if "liggghts" in available_backends() else "native"
+        print(f"DEM backend: {backend}")
+        if args.argv is None:
+            sys.argv = [a if a != "auto" else backend for a in sys.argv]
+        else:
+            args.argv = [a if a != "auto" else backend for a in args.argv]
     if backend == "liggghts":
         from .dem.liggghts import deck
         from .dem.liggghts.supervise import needs_supervisor, run_supervised
@@ -101,8 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="validate and run a scene")
     _add_scene_args(p)
     p.add_argument("--out", default=None, help="output directory (default: the scene's output.directory)")
-    p.add_argument("--dem", choices=["native", "liggghts"], default=None,
-                   help=f"DEM backend (default: the scene's; usable here: {', '.join(available_backends())})")
+    p.add_argument("--dem", choices=["native", "liggghts", "auto"], default=None,
+                   help=f"DEM backend (default: the scene's; auto: liggghts if usable, else native; usable here: "
+                        f"{', '.join(available_backends())})")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 
