@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 from coupler._numba import jit
+from coupler.cells import cell_grid
 from .kernel import TABLE_SCALE
 
 jit_par = numba.njit(cache=True, nogil=True, parallel=True, fastmath=False)
@@ -41,31 +42,8 @@ def cell_sort(x, n, cell, dim):
     Returns (order, cell_start, nc, lo, size): particle indices sorted by cell, start
     offsets per cell (ncells + 1), cells per axis (3,), the grid origin (3,), and the cell
     size actually used (grown for sparse sets, so memory stays O(N))."""
-    lo = np.empty(3)
-    hi = np.empty(3)
-    for k in range(3):
-        lo[k] = x[0, k]
-        hi[k] = x[0, k]
-    for i in range(n):
-        for k in range(3):
-            if x[i, k] < lo[k]:
-                lo[k] = x[i, k]
-            if x[i, k] > hi[k]:
-                hi[k] = x[i, k]
-    nc = np.ones(3, dtype=np.int64)
     ndim = 3 if dim == 3 else 2
-    size = cell
-    while True:
-        total_f = 1.0
-        for k in range(ndim):
-            total_f *= math.floor((hi[k] - lo[k]) / size) + 1.0
-        if total_f <= 8.0 * n + 64.0:
-            break
-        size *= 1.26  # a sparse splash: fewer, larger cells (still a valid list)
-    total = 1
-    for k in range(ndim):
-        nc[k] = int((hi[k] - lo[k]) / size) + 1
-        total *= nc[k]
+    lo, nc, size, total = cell_grid(x, n, cell, dim, 8.0 * n + 64.0)
     cid = np.empty(n, dtype=np.int64)
     start = np.zeros(total + 1, dtype=np.int64)
     for i in range(n):

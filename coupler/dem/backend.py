@@ -61,6 +61,14 @@ class ContactStats:
     elastic_energy: float
 
 
+def check_advance(span: float, substeps: int) -> float:
+    """The substep dt (s) of ``advance(span, substeps)``; ValueError for a non-positive
+    span or count."""
+    if substeps <= 0 or not span > 0.0:
+        raise ValueError(f"advance needs span > 0 and substeps > 0 (got {span}, {substeps})")
+    return span / substeps
+
+
 class DEMBackend(ABC):
     """One DEM engine behind the interface the coupler drives (see module doc)."""
 
@@ -76,13 +84,15 @@ class DEMBackend(ABC):
     def time(self) -> float:
         """Simulated time (s)."""
 
-    @abstractmethod
     def set_external(self, force: np.ndarray, torque: np.ndarray | None = None) -> None:
-        """External force (N) and torque (N m) on each sphere, (N, 3) in id order."""
+        """External force (N) and torque (N m) on each sphere, (N, 3) in id order; held
+        until set again. Backends keep them in ``f_ext`` and ``t_ext``."""
+        self.f_ext[:, :] = force
+        self.t_ext[:, :] = 0.0 if torque is None else torque
 
     @abstractmethod
     def advance(self, span: float, substeps: int) -> None:
-        """Advance by ``span`` seconds in ``substeps`` equal steps."""
+        """Advance by ``span`` seconds in ``substeps`` equal steps (see :func:`check_advance`)."""
 
     @abstractmethod
     def state(self) -> SphereState:

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ...scene import Scene, SceneError
-from ..backend import ContactStats, DEMBackend, SphereState
+from ..backend import ContactStats, DEMBackend, SphereState, check_advance
 from ..native.kernels import P_ESTAR, P_C
 from ..properties import inertia_factor, law_code, pair_table
 from ..restitution import LAW_HERTZ
@@ -72,10 +72,6 @@ class LiggghtsDEM(DEMBackend):
     def time(self) -> float:
         return self._time
 
-    def set_external(self, force: np.ndarray, torque: np.ndarray | None = None) -> None:
-        self.f_ext[:, :] = force
-        self.t_ext[:, :] = 0.0 if torque is None else torque
-
     def _write_external(self, correct_half_kick: bool) -> None:
         ids = self.engine.local_ids()
         if len(ids) == 0:
@@ -93,9 +89,7 @@ class LiggghtsDEM(DEMBackend):
         self._applied_t[:, :] = self.t_ext
 
     def advance(self, span: float, substeps: int) -> None:
-        if substeps <= 0 or not span > 0.0:
-            raise ValueError(f"advance needs span > 0 and substeps > 0 (got {span}, {substeps})")
-        dt = span / substeps
+        dt = check_advance(span, substeps)
         if abs(dt - self.dt) > 1e-12 * self.dt:
             self.dt = dt
             self.engine.command(f"timestep {dt!r}", "numerics.dt")

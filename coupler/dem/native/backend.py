@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...scene import Scene
-from ..backend import ContactStats, DEMBackend, SphereState
+from ..backend import ContactStats, DEMBackend, SphereState, check_advance
 from ..properties import inertia_factor, law_code, pair_table, sphere_mass, wall_material_index
 from . import kernels as K
 
@@ -87,14 +87,8 @@ class NativeDEM(DEMBackend):
     def time(self) -> float:
         return self._time
 
-    def set_external(self, force: np.ndarray, torque: np.ndarray | None = None) -> None:
-        self.f_ext[:, :] = force
-        self.t_ext[:, :] = 0.0 if torque is None else torque
-
     def advance(self, span: float, substeps: int) -> None:
-        if substeps <= 0 or not span > 0.0:
-            raise ValueError(f"advance needs span > 0 and substeps > 0 (got {span}, {substeps})")
-        dt = span / substeps
+        dt = check_advance(span, substeps)
         (aj, axi), (bj, bxi), (cj, cxi) = self.hist
         wa, wb, wc = self.whist
         self.nbr_start, self.nbr_idx = K.advance(

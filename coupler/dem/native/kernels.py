@@ -36,6 +36,7 @@ import math
 import numpy as np
 
 from ..._numba import jit
+from ...cells import cell_grid
 
 def max_contacts(radius_ratio: float, dim: int, n: int) -> int:
     """Contact-history slots per sphere: enough for a sphere radius_ratio times the smallest
@@ -75,34 +76,8 @@ def build_neighbours(x, radius, skin, dim):
     start = np.zeros(n + 1, dtype=np.int64)
     if n == 0:
         return start, np.zeros(0, dtype=np.int64)
-    lo = np.empty(3)
-    hi = np.empty(3)
-    for k in range(3):
-        lo[k] = x[0, k]
-        hi[k] = x[0, k]
-    for i in range(n):
-        for k in range(3):
-            if x[i, k] < lo[k]:
-                lo[k] = x[i, k]
-            if x[i, k] > hi[k]:
-                hi[k] = x[i, k]
-    cs = 2.0 * radius.max() + skin
-    nc = np.ones(3, dtype=np.int64)
     ndim = 3 if dim == 3 else 2
-    # cells are grown until there are at most 4 N + 64 of them (counted in floating point,
-    # so a huge extent cannot overflow the integer count); callers pass finite positions
-    limit = 4.0 * n + 64.0
-    while True:
-        total_f = 1.0
-        for k in range(ndim):
-            total_f *= math.floor((hi[k] - lo[k]) / cs) + 1.0
-        if total_f <= limit:
-            break
-        cs *= 1.26
-    total = 1
-    for k in range(ndim):
-        nc[k] = int((hi[k] - lo[k]) / cs) + 1
-        total *= nc[k]
+    lo, nc, cs, total = cell_grid(x, n, 2.0 * radius.max() + skin, dim, 4.0 * n + 64.0)
     cell = np.empty(n, dtype=np.int64)
     cc = np.empty((n, 3), dtype=np.int64)
     ccount = np.zeros(total + 1, dtype=np.int64)
@@ -468,6 +443,21 @@ def _rebuild_state(x, x_ref, limit2):
 
 
 @jit
+def _refresh_neighbours(x, x_ref, limit2, radius, skin, flags, nbr_start, nbr_idx, stats_i):
+    """Rebuild the neighbour list when a sphere moved more than skin/2. Returns (ok, start,
+    idx); ok is False (and stats_i[S_NONFINITE] set) when a position is not finite."""
+    state = _rebuild_state(x, x_ref, limit2)
+    if state == 2:
+        stats_i[S_NONFINITE] = 1
+        return False, nbr_start, nbr_idx
+    if state == 1:
+        nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
+        x_ref[:, :] = x
+        stats_i[S_REBUILD] += 1
+    return True, nbr_start, nbr_idx
+
+
+@jit
 def _rotate_orientation(q, w, dt):
     """q <- exp(w dt / 2) q for each sphere: unit quaternions (s, x, y, z), w the
     space-frame angular velocity (rad/s) over the step."""
@@ -529,14 +519,10 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
                         w[i, k] += half * tq[i, k] * inv_inertia[i]
             if rot:
                 _rotate_orientation(q, w, dt)
-            state = _rebuild_state(x, x_ref, limit2)
-            if state == 2:
-                stats_i[S_NONFINITE] = 1
+            ok, nbr_start, nbr_idx = _refresh_neighbours(x, x_ref, limit2, radius, skin, flags, nbr_start, nbr_idx,
+                                                         stats_i)
+            if not ok:
                 return nbr_start, nbr_idx
-            if state == 1:
-                nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
-                x_ref[:, :] = x
-                stats_i[S_REBUILD] += 1
             # velocities at t_{n+1} predicted with the old forces, for the velocity-dependent
             # terms (damping, friction): v_{n+1/2} alone would lag them by dt/2 (first order)
             # (flags[F_VPRED] == 0: v_{n+1/2} itself, as LIGGGHTS does)
@@ -579,14 +565,10 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
                 if rot:
                     for k in range(3):
                         w[i, k] += half * tq[i, k] * inv_inertia[i]
-            state = _rebuild_state(x, x_ref, limit2)
-            if state == 2:
-                stats_i[S_NONFINITE] = 1
+            ok, nbr_start, nbr_idx = _refresh_neighbours(x, x_ref, limit2, radius, skin, flags, nbr_start, nbr_idx,
+                                                         stats_i)
+            if not ok:
                 return nbr_start, nbr_idx
-            if state == 1:
-                nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
-                x_ref[:, :] = x
-                stats_i[S_REBUILD] += 1
             contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
                            mid_j, mid_xi, cur_j, cur_xi, tmp_j, tmp_xi, mid_w, cur_w, tmp_w,
                            0.0, 1.0, dt, fc, tc, stats_i, stats_f)
@@ -603,14 +585,10 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
                 if rot:
                     for k in range(3):
                         w[i, k] = w0[i, k] + dt * tq[i, k] * inv_inertia[i]
-            state = _rebuild_state(x, x_ref, limit2)
-            if state == 2:
-                stats_i[S_NONFINITE] = 1
+            ok, nbr_start, nbr_idx = _refresh_neighbours(x, x_ref, limit2, radius, skin, flags, nbr_start, nbr_idx,
+                                                         stats_i)
+            if not ok:
                 return nbr_start, nbr_idx
-            if state == 1:
-                nbr_start, nbr_idx = build_neighbours(x, radius, skin, flags[F_DIM])
-                x_ref[:, :] = x
-                stats_i[S_REBUILD] += 1
             if rot:
                 stats_i[S_ROT] += 1
             stats_i[S_STEPS] += 1

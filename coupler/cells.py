@@ -1,0 +1,43 @@
+"""Cell-grid helpers shared by the DEM neighbour list and the SPH cell sort (Numba)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._numba import jit
+
+
+@jit
+def cell_grid(x, n, cell, dim, max_cells):
+    """Grid over the bounding box of the first n positions with cubic cells of at least
+    ``cell``, grown (x1.26 at a time) until there are at most ``max_cells`` cells, so memory
+    stays O(N) for sparse sets. Counted in floating point, so a huge extent cannot overflow.
+
+    Returns (lo (3,), nc (3,) cells per axis, size, total cells); in 2D nc[2] = 1."""
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for k in range(3):
+        lo[k] = x[0, k]
+        hi[k] = x[0, k]
+    for i in range(n):
+        for k in range(3):
+            if x[i, k] < lo[k]:
+                lo[k] = x[i, k]
+            if x[i, k] > hi[k]:
+                hi[k] = x[i, k]
+    ndim = 3 if dim == 3 else 2
+    size = cell
+    while True:
+        total_f = 1.0
+        for k in range(ndim):
+            total_f *= math.floor((hi[k] - lo[k]) / size) + 1.0
+        if total_f <= max_cells:
+            break
+        size *= 1.26
+    nc = np.ones(3, dtype=np.int64)
+    total = 1
+    for k in range(ndim):
+        nc[k] = int((hi[k] - lo[k]) / size) + 1
+        total *= nc[k]
+    return lo, nc, size, total
