@@ -64,60 +64,71 @@ def cell_sort(x, n, cell, dim):
 
 
 @jit
-def count_wall_ghosts(x, n, wall_p, wall_n, reach):
-    """Number of ghosts: one per (particle, wall) within ``reach`` on the fluid side, plus
-    one per pair of such walls (corner ghost)."""
-    nw = wall_p.shape[0]
-    total = 0
-    for i in range(n):
-        near = 0
-        for k in range(nw):
-            d = ((x[i, 0] - wall_p[k, 0]) * wall_n[k, 0] + (x[i, 1] - wall_p[k, 1]) * wall_n[k, 1]
-                 + (x[i, 2] - wall_p[k, 2]) * wall_n[k, 2])
-            if 0.0 < d < reach:
-                near += 1
-        total += near + near * (near - 1) // 2
-    return total
+def _dot_wall(px, py, pz, wall_p, wall_n, k):
+    return (px - wall_p[k, 0]) * wall_n[k, 0] + (py - wall_p[k, 1]) * wall_n[k, 1] + (pz - wall_p[k, 2]) * wall_n[k, 2]
 
 
 @jit
-def fill_wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho0, B, no_slip, out_x, out_v, out_rho,
-                     out_p, out_m):
-    """Write the ghosts after the n real particles in out_* (which start with copies of the
-    real ones). A ghost is its parent mirrored across the wall: position mirrored, normal
-    velocity reversed, tangential kept (free slip, default) or reversed too (no slip), same
-    mass; pressure
-    ``p + rho g.(x' - x)`` when ``hydro`` (the hydrostatic correction, SPEC section 3
-    optional) else p, density from the inverse Tait law. Corner ghosts mirror across two
-    walls. Returns the total count (real + ghosts)."""
+def wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho0, B, no_slip, write, out_x, out_v,
+                out_rho, out_p, out_m):
+    """Mirror ghosts of the n real particles across the plane walls; with ``write`` False
+    only count them. Returns the total (real + ghosts); ghosts go after the real particles.
+
+    A particle within ``reach`` of k walls (on their fluid side) gets one ghost per
+    non-empty subset of those walls that are mutually perpendicular (2^k - 1 for a 3D box
+    corner: the faces, edges and the corner itself), each reflected across every wall of its
+    subset in turn. Non-perpendicular pairs get no combined ghost, and a ghost that would lie
+    on the fluid side of every wall is dropped (SPEC section 3). Ghost properties: position
+    and velocity mirrored (normal component reversed; with ``no_slip`` the whole velocity
+    reversed), same mass, pressure ``p + rho g.(x' - x)`` when ``hydro`` (hydrostatic
+    correction) else p, density from the inverse Tait law."""
     nw = wall_p.shape[0]
     g = n
-    near = np.empty(nw, dtype=np.int64)
-    dist = np.empty(nw)
+    near = np.empty(max(nw, 1), dtype=np.int64)
     for i in range(n):
         cnt = 0
         for k in range(nw):
-            d = ((x[i, 0] - wall_p[k, 0]) * wall_n[k, 0] + (x[i, 1] - wall_p[k, 1]) * wall_n[k, 1]
-                 + (x[i, 2] - wall_p[k, 2]) * wall_n[k, 2])
-            if 0.0 < d < reach:
+            d = _dot_wall(x[i, 0], x[i, 1], x[i, 2], wall_p, wall_n, k)
+            if 0.0 < d < reach and cnt < 16:
                 near[cnt] = k
-                dist[cnt] = d
                 cnt += 1
-        for a in range(cnt):
-            for b in range(a, cnt):
-                gx, gy, gz = x[i, 0], x[i, 1], x[i, 2]
-                vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
-                for step in range(2 if b != a else 1):
-                    k = near[a] if step == 0 else near[b]
-                    dk = dist[a] if step == 0 else dist[b]
-                    nx, ny, nz = wall_n[k, 0], wall_n[k, 1], wall_n[k, 2]
-                    gx -= 2.0 * dk * nx
-                    gy -= 2.0 * dk * ny
-                    gz -= 2.0 * dk * nz
-                    vn = vx * nx + vy * ny + vz * nz
-                    vx -= 2.0 * vn * nx
-                    vy -= 2.0 * vn * ny
-                    vz -= 2.0 * vn * nz
+        for mask in range(1, 1 << cnt):
+            ok = True
+            for a in range(cnt):
+                if not (mask >> a) & 1:
+                    continue
+                for b in range(a + 1, cnt):
+                    if (mask >> b) & 1:
+                        ka, kb = near[a], near[b]
+                        c = (wall_n[ka, 0] * wall_n[kb, 0] + wall_n[ka, 1] * wall_n[kb, 1]
+                             + wall_n[ka, 2] * wall_n[kb, 2])
+                        if abs(c) > 1e-9:
+                            ok = False
+            if not ok:
+                continue
+            gx, gy, gz = x[i, 0], x[i, 1], x[i, 2]
+            vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+            for a in range(cnt):
+                if not (mask >> a) & 1:
+                    continue
+                k = near[a]
+                nx, ny, nz = wall_n[k, 0], wall_n[k, 1], wall_n[k, 2]
+                dk = _dot_wall(gx, gy, gz, wall_p, wall_n, k)
+                gx -= 2.0 * dk * nx
+                gy -= 2.0 * dk * ny
+                gz -= 2.0 * dk * nz
+                vn = vx * nx + vy * ny + vz * nz
+                vx -= 2.0 * vn * nx
+                vy -= 2.0 * vn * ny
+                vz -= 2.0 * vn * nz
+            inside = True
+            for k in range(nw):
+                if _dot_wall(gx, gy, gz, wall_p, wall_n, k) <= 0.0:
+                    inside = False
+                    break
+            if inside:
+                continue
+            if write:
                 if no_slip:  # tangential reversed too: the ghost moves against its parent
                     vx, vy, vz = -v[i, 0], -v[i, 1], -v[i, 2]
                 out_x[g, 0], out_x[g, 1], out_x[g, 2] = gx, gy, gz
@@ -129,7 +140,7 @@ def fill_wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho
                 ratio = 1.0 + pg / B
                 out_rho[g] = rho0 * ratio ** (1.0 / 7.0) if ratio > 0.0 else rho[i]
                 out_m[g] = m[i]
-                g += 1
+            g += 1
     return g
 
 
@@ -211,7 +222,11 @@ def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, 
     chunks = bounds.shape[0] - 1
     ndim = 3 if dim == 3 else 2
     h2 = h * h
-    cut2 = 4.0 * h2
+    # the cut-off includes pairs at 2h up to round-off: on a lattice with h = 1.5 s the
+    # neighbours at exactly 3 s (where the gradient is 8 % of its peak) come in symmetric
+    # pairs whose computed distances differ in the last bit; taking both keeps the sum
+    # symmetric (the table has a guard entry past q^2 = 4)
+    cut2 = 4.0 * h2 * (1.0 + 1e-9)
     scale = TABLE_SCALE / h2
     eps = 0.01 * h2
     for t in numba.prange(chunks):

@@ -96,7 +96,10 @@ class FluidSolver:
         n = self.n
         K.pressures(rho, n, self.rho0, self.B, self.p)
         reach = 2.0 * self.h
-        n_ghost = K.count_wall_ghosts(x, n, self.wall_p, self.wall_n, reach) if self.use_ghosts else 0
+        n_ghost = 0
+        if self.use_ghosts:
+            n_ghost = K.wall_ghosts(x, v, rho, self.p, self.m, n, self.wall_p, self.wall_n, reach, self.gravity,
+                                    self.hydro, self.rho0, self.B, self.no_slip, False, x, v, rho, self.p, self.m) - n
         total = n + n_ghost
         self._buffers(total)
         ex, ev, erho, ep, em = self.ex, self.ev, self.erho, self.ep, self.em
@@ -106,8 +109,8 @@ class FluidSolver:
         ep[:n] = self.p
         em[:n] = self.m
         if n_ghost:
-            K.fill_wall_ghosts(x, v, rho, self.p, self.m, n, self.wall_p, self.wall_n, reach, self.gravity,
-                               self.hydro, self.rho0, self.B, self.no_slip, ex, ev, erho, ep, em)
+            K.wall_ghosts(x, v, rho, self.p, self.m, n, self.wall_p, self.wall_n, reach, self.gravity, self.hydro,
+                          self.rho0, self.B, self.no_slip, True, ex, ev, erho, ep, em)
             self.counters["ghosts_made"] += n_ghost
         order, start, nc, lo, size = K.cell_sort(ex, total, 2.0 * self.h, self.dim)
         K.gather_sorted(order, total, ex, ev, erho, ep, em, self.sx, self.sv, self.srho, self.spr, self.smr, self.sm)
@@ -171,7 +174,8 @@ class FluidSolver:
             if max_steps is not None and k >= max_steps:
                 break
         if not (np.isfinite(self.x).all() and np.isfinite(self.v).all() and np.isfinite(self.rho).all()):
-            bad = int(np.flatnonzero(~np.isfinite(self.x).all(axis=1) | ~np.isfinite(self.rho))[0])
+            bad = int(np.flatnonzero(~np.isfinite(self.x).all(axis=1) | ~np.isfinite(self.v).all(axis=1)
+                                     | ~np.isfinite(self.rho))[0])
             raise FloatingPointError(f"fluid particle {bad} became non-finite by t = {self.time:g} s")
         return k
 

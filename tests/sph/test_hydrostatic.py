@@ -24,13 +24,20 @@ def test_tank_at_rest_for_one_second():
     p_sum = np.zeros(3)
     ke = []
     worst_step_ratio = 0.0
-    t = 0.0
+    k = 0
     while f.time < 1.0 - 1e-12:
-        dt = f.step(dt_limit=1.0 - f.time)
-        worst_step_ratio = max(worst_step_ratio, dt / f.last_p6)
-        if f.time >= 0.5 - 1e-9 and abs((f.time - 0.5) / 0.05 - round((f.time - 0.5) / 0.05)) < 1e-6:
-            pass
+        if k % 250 == 0:
+            # (P6) computed here from the state, independently of the solver's own
+            r = f.rates(f.x, f.v, f.rho)
+            u_max = max(float(np.linalg.norm(f.v, axis=1).max()), scene.fluid.c_s)
+            p6 = scene.fluid.beta_s * min(f.h / u_max, np.sqrt(f.h / r.a_max))
+            assert p6 == pytest.approx(0.25 * f.h / scene.fluid.c_s, rel=1e-9)  # c_s governs a tank at rest
+            dt = f.step(dt_limit=1.0 - f.time)
+            worst_step_ratio = max(worst_step_ratio, dt / p6)
+        else:
+            f.step(dt_limit=1.0 - f.time)
         ke.append(f.kinetic_energy())
+        k += 1
     # pressures: sample 11 snapshots over 0.5 ... 1.0 s in a second, identical run
     g = FluidSolver(scene)
     g.advance_to(0.5)

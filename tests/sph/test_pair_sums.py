@@ -45,3 +45,32 @@ def test_pair_sums_match_reference(dim):
     # the kernel table (relative error 1e-7) is the only difference: 1e-6 of the largest term
     np.testing.assert_allclose(got.acc, acc, rtol=1e-5, atol=1e-6 * np.abs(acc).max())
     np.testing.assert_allclose(got.drho, drho, rtol=1e-5, atol=1e-6 * np.abs(drho).max())
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_uniform_pressure_in_a_closed_box_exerts_no_force(dim):
+    """Still fluid at uniform density in a closed box, no gravity: with mirrored ghosts
+    (faces, edges and corners) every particle's net force vanishes, corners included. A
+    missing corner ghost in 3D pushes the corner particle with ~10 m/s^2 here."""
+    raw = scene_dict(dim=dim, effects=["sph", "wall_ghosts"], materials={},
+                     domain={"lo": [0.0] * dim, "hi": [0.08] * dim, "walls": True},
+                     fluid=[{"lo": [0.0] * dim, "hi": [0.08] * dim}],
+                     sph={"spacing": 0.01, "u_ref": 1.0, "ghost_pressure": "copy"})
+    f = FluidSolver(build_scene(raw))
+    f.rho[:] = 1010.0
+    r = f.rates(f.x, f.v, f.rho)
+    p = tait_pressure(1010.0, 1000.0, f.B)
+    scale = p / 1010.0 / f.h  # the size of one wall's pressure push, m/s^2
+    assert np.abs(r.acc).max() < 1e-9 * scale
+
+
+def test_parallel_walls_closer_than_the_kernel_get_no_ghost_inside_the_fluid():
+    raw = scene_dict(dim=3, effects=["sph", "wall_ghosts"], materials={},
+                     domain={"lo": [0.0, 0.0, 0.0], "hi": [0.1, 0.1, 0.04], "walls": True},
+                     fluid=[{"lo": [0.0, 0.0, 0.0], "hi": [0.1, 0.1, 0.04]}],
+                     sph={"spacing": 0.01, "u_ref": 1.0})
+    f = FluidSolver(build_scene(raw))
+    r = f.rates(f.x, f.v, f.rho)
+    ghosts = f.ex[f.n: f.n + r.n_ghosts]
+    inside = (ghosts > 0).all(axis=1) & (ghosts[:, 0] < 0.1) & (ghosts[:, 1] < 0.1) & (ghosts[:, 2] < 0.04)
+    assert not inside.any()

@@ -5,8 +5,8 @@ written into the per-atom arrays of ``fix couple/lb/onetoone`` (``dragforce``,
 ``hdtorque``), mapped by atom id; because ``run N pre no`` starts with a half kick using the
 forces of the previous step, the change of external load is also added into ``atom->f`` and
 ``atom->torque`` first, so the first half kick sees the new load. A change of step size
-needs LIGGGHTS' setup (``pre yes``), which recomputes the forces itself. The state is
-gathered ordered by id on every rank.
+needs LIGGGHTS' setup (``run 0``), whose force recompute leaves out the couple fix: the
+whole external load is then added. The state is gathered ordered by id on every rank.
 """
 from __future__ import annotations
 
@@ -91,13 +91,16 @@ class LiggghtsDEM(DEMBackend):
     def advance(self, span: float, substeps: int) -> None:
         dt = check_advance(span, substeps)
         if abs(dt - self.dt) > 1e-12 * self.dt:
+            # a new step needs LIGGGHTS' setup (run 0); its force recompute leaves out the
+            # couple fix (it acts in post_force only), so afterwards the whole external load
+            # is missing from atom->f: add all of it before the first half kick
             self.dt = dt
             self.engine.command(f"timestep {dt!r}", "numerics.dt")
-            self._write_external(correct_half_kick=False)
-            self.engine.command(f"run {int(substeps)}", "numerics")
-        else:
-            self._write_external(correct_half_kick=True)
-            self.engine.command(f"run {int(substeps)} pre no post no", "numerics")
+            self.engine.command("run 0", "numerics")
+            self._applied_f[:, :] = 0.0
+            self._applied_t[:, :] = 0.0
+        self._write_external(correct_half_kick=True)
+        self.engine.command(f"run {int(substeps)} pre no post no", "numerics")
         self._time += span
         self._state = None
 
@@ -111,7 +114,8 @@ class LiggghtsDEM(DEMBackend):
 
     def contact_stats(self) -> ContactStats:
         """From the sampled state (LIGGGHTS keeps no such record): contacts, overlap and
-        closing speed at this instant, elastic energy from the law."""
+        closing speed (sphere pairs and walls) at this instant only, elastic energy of the
+        pair contacts from the law."""
         st = self.state()
         s = self.scene
         x, r = st.position, st.radius
@@ -130,12 +134,17 @@ class LiggghtsDEM(DEMBackend):
         else:
             energy = 0.5 * self._props[mat[i], mat[j], P_C] * delta ** 2
         nw = 0
+        max_ov = float((delta / R_star).max()) if len(delta) else 0.0
+        max_vc = float(max(closing.max(), 0.0)) if len(closing) else 0.0
         for k in range(s.walls.count):
-            gap = r - (x - s.walls.point[k]) @ s.walls.normal[k]
-            nw += int((gap > 0).sum())
-        return ContactStats(n_pairs=int(len(delta)), n_walls=nw,
-                            max_overlap_ratio=float((delta / R_star).max()) if len(delta) else 0.0,
-                            max_closing_speed=float(max(closing.max(), 0.0)) if len(closing) else 0.0,
+            n_k = s.walls.normal[k]
+            gap = r - (x - s.walls.point[k]) @ n_k
+            on = gap > 0
+            nw += int(on.sum())
+            if on.any():
+                max_ov = max(max_ov, float((gap[on] / r[on]).max()))
+                max_vc = max(max_vc, float(max((-(st.velocity[on] @ n_k)).max(), 0.0)))
+        return ContactStats(n_pairs=int(len(delta)), n_walls=nw, max_overlap_ratio=max_ov, max_closing_speed=max_vc,
                             elastic_energy=float(energy.sum()))
 
     def close(self) -> None:

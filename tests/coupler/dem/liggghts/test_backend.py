@@ -38,8 +38,11 @@ def test_external_load_reaches_the_first_half_kick(dim, factor):
     st = b.state()
     assert np.all(st.position[0] == 0.0) and np.all(st.velocity[0] == 0.0)  # exactly at rest
     assert st.omega[0, 2] == pytest.approx(2e-4 * 0.03 / (factor * m * 1e-4), rel=1e-12)
+    b.advance(1e-2, 50)  # a new step size (LIGGGHTS' setup runs): the load must still hold
+    st = b.state()
+    assert np.all(st.position[0] == 0.0) and np.all(st.velocity[0] == 0.0)
     b.set_external(np.zeros((1, 3)), np.zeros((1, 3)))  # released: free fall from the first step
-    b.advance(1e-2, 100)
+    b.advance(1e-2, 50)
     np.testing.assert_allclose(b.state().velocity[0], scene.gravity * 1e-2, rtol=1e-12, atol=1e-15)
     b.close()
 
