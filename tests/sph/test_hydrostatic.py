@@ -2,7 +2,7 @@
 
 Measured where: particles more than 0.05 m from the side walls, in horizontal bins 1.5 cm
 high at depths 0.05, 0.10, 0.15 m (H = 0.2 m), pressure averaged over 11 snapshots in
-t = 0.5 ... 1.0 s (after the start-up acoustics). Measured: errors +0.6 %, +1.5 %, +1.6 %
+t = 0.5 ... 1.0 s (after the start-up acoustics). Measured: errors +0.7 %, +1.6 %, +1.7 %
 of rho0 g depth (alpha 0.3; +0.1 %, +0.9 %, +1.3 % at alpha 1). The remaining bias grows with
 depth: with the SPEC's mass rho0 s^d and a lattice at hydrostatic density, particles at
 depth start ~1 % too sparse for their density, and settle by compressing a little more.
