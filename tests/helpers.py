@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import copy
 
-from coupler.scene import build_scene
 
 GRANITE = {"E": 6.0e10, "nu": 0.25, "density": 2650.0}
 

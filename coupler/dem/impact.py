@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..scene import build_scene
-from .contact_theory import effective_modulus, hertz_contact_time, hertz_delta_max, hertz_force_max, reduced
+from .contact_theory import effective_modulus, hertz_contact_time, hertz_delta_max, hertz_force_max
 from .contact_theory import linear_contact_time
 from .native.backend import NativeDEM
 from .properties import sphere_mass

@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from ..effects import REGISTRY, assemble
+from ..effects import assemble
 from .model import Fluid, Material, Scene, SceneError, Spheres, Walls
-from .packs import PackError, find_overlaps, lattice_pack, random_pack
+from .packs import PackError, lattice_pack, random_pack
 from .schema import SceneSpec
 
 

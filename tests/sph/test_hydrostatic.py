@@ -11,7 +11,8 @@ The test asserts 2.5 % (a factor-two slip in g, rho0 or B shows as 50 % or more)
 import numpy as np
 import pytest
 
-from coupler.scene import load_scene
+from coupler.scene import build_scene, load_scene
+from helpers import scene_dict
 from sph.solver import FluidSolver
 
 H, G = 0.2, 9.81
@@ -64,10 +65,7 @@ def test_tank_at_rest_for_one_second():
 
 
 def test_coarse_3d_tank():
-    raw_over = []
-    scene = load_scene("hydrostatic_tank", raw_over)  # 2D file as a template for the check below
-    from helpers import scene_dict
-    from coupler.scene import build_scene
+    """3D tank 0.2 m deep at s = 0.02 m (1000 particles), 0.3 s: mid-depth pressure within 5 %."""
     raw = scene_dict(dim=3, effects=["gravity", "sph", "artificial_viscosity", "wall_ghosts", "wall_repulsion"],
                      materials={}, domain={"lo": [0.0, 0.0, 0.0], "hi": [0.2, 0.2, 0.3], "walls": True},
                      fluid=[{"lo": [0.0, 0.0, 0.0], "hi": [0.2, 0.2, 0.2]}],

@@ -12,7 +12,6 @@ torque or in the rotational part of the slip velocity.
 """
 import math
 
-import numpy as np
 import pytest
 
 from coupler.dem.native.backend import NativeDEM

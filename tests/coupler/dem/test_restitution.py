@@ -19,7 +19,6 @@ undamped duration), measured here:
 so these runs use n = 400 for the linear law below e = 0.5, n = 100 for Hertz below 0.5,
 and n = 50 otherwise.
 """
-import math
 
 import pytest
 

@@ -1,7 +1,6 @@
 """Step control: (P10) and the contact-duration bound; unresolved steps are reduced,
 refused or warned about, never run silently."""
 import math
-import warnings
 
 import pytest
 

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from coupler.studies.collision import fit_exponent, main, run_study
+from coupler.studies.collision import main, run_study
 
 
 def test_exponents_quick():
