@@ -154,34 +154,26 @@ def _coulomb(xx, xy, xz, vtx, vty, vtz, kt, gt, cap, total):
 
     total (default model): the whole force -k_t xi - g_t v_t is limited to ``cap``; when
     sliding, xi is set so that the spring alone carries the limited force (so a sliding
-    contact transmits exactly mu |F_n|, and the stored spring never points forward as it can
-    when xi absorbs the damper, LAMMPS-style, while k_t changes). Otherwise (LIGGGHTS 3.8's ``tangential history``): only the
-    spring -k_t xi is compared with the limit; sliding drops the damper and sets
-    xi = -F_t / k_t; sticking adds the damper unlimited."""
+    contact transmits exactly mu |F_n|, and the stored spring never points forward as it
+    can when xi absorbs the damper, LAMMPS-style, while k_t changes). Otherwise (LIGGGHTS
+    3.8's ``tangential history``): only the spring -k_t xi is compared with the limit;
+    sliding drops the damper and sets xi = -F_t / k_t; sticking adds the damper unlimited."""
     fx, fy, fz = -kt * xx, -kt * xy, -kt * xz
     if total:
         fx -= gt * vtx
         fy -= gt * vty
         fz -= gt * vtz
-        fm = math.sqrt(fx * fx + fy * fy + fz * fz)
-        if fm > cap:
-            s = cap / fm
-            fx *= s
-            fy *= s
-            fz *= s
-            if kt > 0.0:
-                xx, xy, xz = -fx / kt, -fy / kt, -fz / kt
-            else:
-                xx = xy = xz = 0.0
-        return fx, fy, fz, xx, xy, xz
     fm = math.sqrt(fx * fx + fy * fy + fz * fz)
-    if fm > cap:
+    if fm > cap:  # sliding: the limited force, carried by the spring alone
         s = cap / fm
         fx *= s
         fy *= s
         fz *= s
-        xx, xy, xz = -fx / kt, -fy / kt, -fz / kt
-    else:
+        if kt > 0.0:
+            xx, xy, xz = -fx / kt, -fy / kt, -fz / kt
+        else:
+            xx = xy = xz = 0.0
+    elif not total:  # sticking, LIGGGHTS: the damper on top, unlimited
         fx -= gt * vtx
         fy -= gt * vty
         fz -= gt * vtz
