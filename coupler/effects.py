@@ -84,6 +84,19 @@ register(Effect(
     "wall_repulsion", "sph", "force", "plane MLJ repulsion k ((d0 - d)/d0)^4 of walls on fluid particles",
     requires_any=("sph",), requires_walls=True))
 
+register(Effect(
+    "mlj", "coupling", "force",
+    "modified Lennard-Jones repulsion of sphere surfaces on fluid particles, opposite force on the sphere (P17)",
+    requires_any=("sph",), requires_fluid=True))
+register(Effect(
+    "ghosts", "coupling", "force",
+    "fluid particles mirrored across sphere surfaces (mode A: seen by the parent; B: a layer)",
+    requires_any=("sph",), requires_fluid=True))
+register(Effect(
+    "friction", "coupling", "force",
+    "tanh friction of fluid particles sliding along sphere surfaces, force and torque on the sphere (P20)",
+    requires_any=("sph",), requires_fluid=True))
+
 
 @dataclass(frozen=True)
 class Plan:

@@ -18,7 +18,7 @@ from .dem import make_backend
 from .dem.backend import DEMBackend, SphereState
 from .dem.timestep import StepChoice, check_observed, choose_step
 from .output import RunWriter
-from .scene import Scene, SceneError
+from .scene import Scene
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,7 @@ class RunResult:
     final: SphereState
     messages: tuple[str, ...]
     rank: int = 0
+    coupled: object = None  # the CoupledStepper of a coupled run (fluid state, timers)
 
 
 def _toml_text(raw: dict) -> str:
@@ -74,8 +75,7 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
     progress: True/False forces the progress bar on/off, None shows it on a terminal only;
     comm: mpi4py communicator for LIGGGHTS. Under MPI only rank 0 writes and prints."""
     if scene.fluid is not None and scene.spheres.count:
-        raise SceneError([("fluid", "fluid and spheres in one scene need the fluid-sediment coupling, which this "
-                                    "version does not have yet: run them as separate scenes")], source=scene.source)
+        return run_coupled(scene, out_dir, backend_name, progress, log, comm)
     if scene.fluid is not None:
         return run_fluid(scene, out_dir, progress, log)
     return run_dem(scene, out_dir, backend_name, progress, log, comm)
@@ -193,3 +193,71 @@ def run_dem(scene: Scene, out_dir, backend_name, progress, log, comm) -> RunResu
     backend.close()
     return RunResult(output=path, steps=steps, step=choice, wall_seconds=wall, final=final,
                      messages=tuple(messages), rank=rank)
+
+
+def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm) -> RunResult:
+    """Run a scene with fluid and spheres (see :mod:`coupler.coupling.stepper`). Under MPI
+    the DEM is decomposed by LIGGGHTS; every rank steps the whole fluid (issue 6 will split
+    it) and rank 0 writes."""
+    from .coupling.stepper import CoupledStepper
+    name = backend_name or scene.dem.backend
+    choice = choose_step(scene)
+    log_path, deck_path = liggghts_paths(scene, out_dir)
+    if name == "liggghts":
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+    backend: DEMBackend = make_backend(name, scene, dt=choice.dt, log_path=log_path, deck_path=deck_path, comm=comm)
+    rank = getattr(backend, "rank", 0)
+    if rank != 0:
+        def log(*_a, **_k):
+            return None
+    messages = [choice.message] if choice.message else []
+    for m in messages:
+        log(m)
+    stepper = CoupledStepper(scene, backend, choice.dt)
+    fl = stepper.fluid
+
+    def fluid_fields():
+        return {"position": fl.x, "velocity": fl.v, "density": fl.rho, "pressure": fl.pressure(),
+                "kinetic_energy": fl.kinetic_energy(), "dt": fl.last_dt}
+    writer = None
+    path = None
+    st = backend.state()
+    stats = backend.contact_stats()
+    if scene.output.enabled and rank == 0:
+        path = _output_path(scene, out_dir)
+        attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": name, "dt": choice.dt,
+                 "source": scene.source, "effects": ",".join(scene.plan.effects), "h": scene.fluid.h,
+                 "c_s": scene.fluid.c_s, "coupling_mode": scene.coupling.mode}
+        writer = RunWriter(path, attrs, _toml_text(scene.raw), spheres=st, fluid_mass=fl.m)
+        writer.write(0.0, spheres=st, stats=stats, fluid=fluid_fields())
+    t_end = scene.numerics.t_end
+    interval = scene.output_interval
+    frames = max(1, math.ceil(t_end / interval - 1e-9))
+    start = time.perf_counter()
+    bar = tqdm(total=frames, unit="frame", disable=(rank != 0 or (None if progress is None else not progress)),
+               desc=scene.name, leave=False)
+    try:
+        for k in range(frames):
+            stepper.advance_to(min(t_end, (k + 1) * interval))
+            stats = backend.contact_stats()
+            st = backend.state()
+            if writer is not None:
+                writer.write(st.time, spheres=st, stats=stats, fluid=fluid_fields())
+            new = check_observed(choice, stats.max_closing_speed, scene)
+            if new is not choice:
+                if new.message:
+                    messages.append(new.message)
+                    log(new.message)
+                choice = new
+                stepper.dem_dt = choice.dt
+            backend.reset_extremes()
+            bar.update(1)
+    finally:
+        bar.close()
+        if writer is not None:
+            writer.close()
+    wall = time.perf_counter() - start
+    final = backend.state()
+    backend.close()
+    return RunResult(output=path, steps=stepper.steps, step=choice, wall_seconds=wall, final=final,
+                     messages=tuple(messages), rank=rank, coupled=stepper)

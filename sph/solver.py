@@ -70,6 +70,10 @@ class FluidSolver:
                          "artificial_viscosity": 0}
         self._cap = 0
         self._buf = None
+        #: fluid-solid forces, called in every evaluation after the pair sums as
+        #: solid(x, v, rho, p, m, n, order, cell_start, nc, lo, size, acc, drho): it adds to
+        #: acc and drho (set by the coupler; None for a fluid-only scene)
+        self.solid = None
         self.p = np.empty(self.n)
         self.acc = np.zeros((self.n, 3))
         self.drho = np.zeros(self.n)
@@ -124,6 +128,8 @@ class FluidSolver:
         if self.use_av:
             self.counters["artificial_viscosity"] += 1
         acc = self.acc
+        if self.solid is not None:
+            self.solid(x, v, rho, self.p, self.m, n, order, start, nc, lo, size, acc, self.drho)
         if self.use_repulsion:
             K.wall_repulsion(x, self.m, n, self.wall_p, self.wall_n, self.wall_d0, self.wall_k, acc)
             self.counters["wall_repulsion"] += 1
@@ -143,18 +149,24 @@ class FluidSolver:
             dt = min(dt, math.sqrt(self.h / a_max))
         return self.beta_s * dt
 
-    def step(self, dt_limit: float | None = None) -> float:
+    def step(self, dt_limit: float | None = None, dt_rule=None, at_half=None) -> float:
         """One predictor-corrector step; returns its dt (s). ``dt_limit`` caps it (to land
-        on an output time)."""
+        on an output time). The coupler passes ``dt_rule(dt_p6) -> dt`` (a step no larger than
+        the (P6) one) and ``at_half(dt)``, called after the predictor, before the second
+        evaluation (to move the spheres to the step's midpoint)."""
         x0, v0, r0 = self.x, self.v, self.rho
         f0 = self.rates(x0, v0, r0)
         dt = self.p6_step(f0.a_max)
         self.last_p6 = dt
+        if dt_rule is not None:
+            dt = dt_rule(dt)
         if dt_limit is not None:
             dt = min(dt, dt_limit)
         xh, vh, rh = np.empty_like(x0), np.empty_like(v0), np.empty_like(r0)
         planar = self.dim == 2
         K.leapfrog_update(x0, v0, r0, v0, f0.acc, f0.drho, 0.5 * dt, xh, vh, rh, planar)
+        if at_half is not None:
+            at_half(dt)
         fh = self.rates(xh, vh, rh)
         # corrector phi_h = phi_n + dt/2 F(phi_h), then phi_{n+1} = 2 phi_h - phi_n = phi_n + dt F(phi_h)
         x1, v1, r1 = np.empty_like(x0), np.empty_like(v0), np.empty_like(r0)
@@ -173,11 +185,15 @@ class FluidSolver:
             k += 1
             if max_steps is not None and k >= max_steps:
                 break
+        self.check_finite()
+        return k
+
+    def check_finite(self) -> None:
+        """FloatingPointError naming the first particle with a non-finite state."""
         if not (np.isfinite(self.x).all() and np.isfinite(self.v).all() and np.isfinite(self.rho).all()):
             bad = int(np.flatnonzero(~np.isfinite(self.x).all(axis=1) | ~np.isfinite(self.v).all(axis=1)
                                      | ~np.isfinite(self.rho))[0])
             raise FloatingPointError(f"fluid particle {bad} became non-finite by t = {self.time:g} s")
-        return k
 
     # ---------------------------------------------------------------- diagnostics
     def pressure(self) -> np.ndarray:

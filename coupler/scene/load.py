@@ -16,6 +16,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from ..effects import assemble
+from .coupling import build_coupling, carve_spheres
 from .model import Fluid, Material, Scene, SceneError, Spheres, Walls
 from .packs import PackError, lattice_pack, random_pack
 from .schema import SceneSpec
@@ -325,13 +326,19 @@ def build_scene(raw: dict, source: str = "scene") -> Scene:
         gravity = _vec(spec.gravity.vector, dim, "gravity.vector", problems)
 
     fluid = _build_fluid(spec, dim, gravity, plan.has("gravity"), problems)
+    coupling = None
+    if fluid is not None and spheres.count:
+        fluid = carve_spheres(fluid, spheres)
+    if not problems:
+        coupling = build_coupling(spec, plan.effects, dim, gravity, fluid, spheres, problems)
 
     materials = tuple(Material(name=n, **{f: getattr(m, f) for f in
                                           ("density", "E", "nu", "restitution", "friction", "stiffness")})
                       for n, m in spec.materials.items())
     scene = Scene(name=spec.name, description=spec.description, dimension=dim, lo=lo, hi=hi, plan=plan,
                   materials=materials, spheres=spheres, walls=walls, gravity=gravity, dem=spec.dem,
-                  numerics=spec.numerics, output=spec.output, fluid=fluid, source=source, raw=raw)
+                  numerics=spec.numerics, output=spec.output, fluid=fluid, coupling=coupling, source=source,
+                  raw=raw)
     if not problems:
         from .checks import scene_problems
         problems += scene_problems(scene, spec)

@@ -104,6 +104,29 @@ class Fluid:
 
 
 @dataclass(frozen=True)
+class Coupling:
+    """Fluid-sphere laws per sphere (SPEC section 3), SI units.
+
+    k, delta_w0, d_visc: (S,) MLJ stiffness (N; N/m in 2D), MLJ range and friction range (m);
+    reference_force (S,): the F that k was calibrated on (N; N/m in 2D; NaN when k was
+    given). mode: "synchronous" | "subcycled"; ghost_mode "A" | "B";
+    ghost_hydrostatic: ghost pressure with the hydrostatic correction; mu_s = mu_v s^(d-1)
+    (N s/m; N s/m^2 in 2D) and friction_slope i (s/m) of (P20); y_eq the (P19) equilibrium
+    distance in units of h."""
+
+    k: np.ndarray
+    delta_w0: np.ndarray
+    d_visc: np.ndarray
+    reference_force: np.ndarray
+    mode: str
+    ghost_mode: str
+    ghost_hydrostatic: bool
+    mu_s: float
+    friction_slope: float
+    y_eq: float
+
+
+@dataclass(frozen=True)
 class Scene:
     """Everything a run needs, validated."""
 
@@ -121,6 +144,7 @@ class Scene:
     numerics: NumericsSpec
     output: OutputSpec
     fluid: Fluid | None = None
+    coupling: Coupling | None = None
     source: str = "scene"
     raw: dict = field(default_factory=dict, repr=False)
 

@@ -205,6 +205,42 @@ class SPHSpec:
 
 
 @dataclass(config=_CONFIG)
+class CouplingSpec:
+    """Fluid-sediment coupling (SPEC section 3); used by the effects ``mlj``, ``ghosts``,
+    ``friction``. SI units; distances given in units of h where the name ends in ``_h``.
+
+    mode: "synchronous" (one DEM step per SPH step: the SPH step is capped by the DEM's) or
+    "subcycled" (default: each SPH step is a whole number of DEM steps, the fluid load held
+    constant over them; one DEM step, i.e. synchronous, whenever the contact step allows).
+    MLJ (P17): range ``delta_w0_h`` (delta_w0 = delta_w0_h h, default 1). Stiffness ``k``
+    (N; N/m in 2D) directly, or calibrated by (P19) from ``y_eq`` (delta_weq = y_eq h) and a
+    reference force: ``reference_force`` = "hydrostatic" (the paper's buoyancy example:
+    (h_f - z_s) g rho_f s^(d-1), h_f the initial fluid top, z_s the sphere centre),
+    "dynamic" (the settling example: 0.5 rho_f w_s^2 s^(d-1) with ``settling_speed`` w_s), or
+    a number (N; N/m in 2D).
+    ghost_mode: "A" (the paper's: one ghost per particle, seen by its parent only) or "B"
+    (a mirror layer seen by all same-side neighbours, curvature-corrected mass).
+    ghost_pressure: "copy" (the parent's pressure, the paper) or "hydrostatic"
+    (p + rho_f (g - a_s).(r' - r)).
+    friction (P20): ``friction_mu`` mu_v (Pa s/m; default 2 eta_f / s with eta_f = 1e-3 Pa s),
+    ``friction_slope`` i (s/m, default 100), ``friction_distance_h`` D_visc / h (default
+    delta_w0_h).
+    """
+
+    mode: Literal["synchronous", "subcycled"] = "subcycled"
+    delta_w0_h: Annotated[float, Strict(), Field(gt=0.0, le=4.0)] = 1.0
+    k: Optional[Positive] = None
+    y_eq: Annotated[float, Strict(), Field(gt=-10.0, lt=1.0)] = 0.0
+    reference_force: Union[Literal["hydrostatic", "dynamic"], Positive] = "hydrostatic"
+    settling_speed: Optional[Positive] = None
+    ghost_mode: Literal["A", "B"] = "A"
+    ghost_pressure: Literal["copy", "hydrostatic"] = "copy"
+    friction_mu: Optional[Positive] = None
+    friction_slope: Positive = 100.0
+    friction_distance_h: Optional[Annotated[float, Strict(), Field(gt=0.0, le=4.0)]] = None
+
+
+@dataclass(config=_CONFIG)
 class NumericsSpec:
     """End time and step-size control (s).
 
@@ -257,5 +293,6 @@ class SceneSpec:
     gravity: Optional[GravitySpec] = None
     fluid: list[FluidBlockSpec] = Field(default_factory=list)
     sph: Optional[SPHSpec] = None
+    coupling: Optional[CouplingSpec] = None
     dem: DEMSpec = Field(default_factory=DEMSpec)
     output: OutputSpec = Field(default_factory=OutputSpec)

@@ -1,0 +1,254 @@
+"""Numba kernel of the fluid-sphere forces (SPEC section 3) on the SPH cell grid.
+
+For each sphere j only the fluid particles in the cells overlapping its reach are visited
+(the grid of the SPH step's cell sort, cells >= 2h). A real fluid particle a at surface
+distance ``delta_w = |x_a - c_j| - r_j`` gets, where the scene's effects say so:
+
+- ``mlj`` (P17): ``k_j ((delta_w0 - delta_w)/(delta_w0 + r_j))^4`` along e = (x_a - c)/|x_a - c|
+  for delta_w < delta_w0 (finite inside the sphere: k_j at the centre);
+- ``friction`` (P20): ``-mu_s |v_t| tanh(i |v_t|) e_t`` for delta_w < D_visc, v_t the
+  tangential velocity of a relative to the sphere surface at its foot point;
+- ``ghosts``, mode A (the paper's): for ``0 < delta_w < min(h, r_j)`` one ghost at
+  ``c + (r_j - delta_w) e`` with the parent's mass, density and pressure (or the hydrostatic
+  correction ``p + rho (g - a_s).(x' - x)``) and velocity mirrored about the surface velocity
+  (normal part reversed, tangential kept: slip). **[choice] Who sees which ghost:** only the
+  parent, in its continuity and momentum sums (the paper's Fig. 2, one ghost per particle).
+- ``ghosts``, mode B (the extension): for ``0 < delta_w < min(2h, r_j)`` the ghost, with mass
+  ``m ((r_j - delta_w)/(r_j + delta_w))^(d-1)`` (curvature), is seen by every real particle b
+  within 2h of it on the same side of the sphere (``e_a . e_b > 0``).
+
+Ghosts that fall inside another sphere or behind a wall are dropped; no particle gets a
+ghost once it has penetrated the surface (delta_w <= 0); ghosts take no part in MLJ or
+friction and there are no ghost-ghost pairs. Every force on a real particle from sphere j
+(MLJ, friction, its ghost pairs) is added with opposite sign to sphere j's force, with the
+torque about c_j from the lever arm x - c_j: momentum and angular momentum balance to
+round-off (tests/coupler/coupling/test_kernels.py).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._numba import jit
+
+# flags
+G_MLJ, G_FRICTION, G_GHOSTS, G_HYDRO, G_AV, G_DIM = range(6)
+GHOSTS_NONE, GHOSTS_A, GHOSTS_B = 0, 1, 2
+# float parameters
+P_H, P_CG, P_ALPHA, P_BETA, P_CS, P_MUS, P_ISLOPE, P_RHO0, P_B, P_TSCALE = range(10)
+# counters
+C_MLJ, C_FRICTION, C_GHOSTS, C_GHOST_PAIRS, C_INSIDE = range(5)
+N_COUNTS = 5
+
+
+@jit
+def _cell_range(c, reach, lo, size, nc, k):
+    a = int(math.floor((c - reach - lo[k]) / size))
+    b = int(math.floor((c + reach - lo[k]) / size))
+    return max(a, 0), min(b, nc[k] - 1)
+
+
+@jit
+def _ghost_dropped(gx, gy, gz, j, centre, radius, wall_p, wall_n):
+    """A ghost inside another sphere than j, or on the far side of a wall."""
+    for o in range(centre.shape[0]):
+        if o == j:
+            continue
+        dx, dy, dz = gx - centre[o, 0], gy - centre[o, 1], gz - centre[o, 2]
+        if dx * dx + dy * dy + dz * dz < radius[o] * radius[o]:
+            return True
+    for w in range(wall_p.shape[0]):
+        d = ((gx - wall_p[w, 0]) * wall_n[w, 0] + (gy - wall_p[w, 1]) * wall_n[w, 1]
+             + (gz - wall_p[w, 2]) * wall_n[w, 2])
+        if d < 0.0:
+            return True
+    return False
+
+
+@jit
+def _pair(xb, yb, zb, ub, vb, wb, rhob, prb, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, par, flags, table, out):
+    """The SPH pair terms of real particle b with a ghost g (SPEC P2, P3 and Monaghan AV):
+    writes b's acceleration (out[0:3]) and density-rate sum term (out[3], to be multiplied
+    by rho_b); returns False if the pair is beyond 2h."""
+    h = par[P_H]
+    dx, dy, dz = xb - gx, yb - gy, zb - gz
+    r2 = dx * dx + dy * dy + dz * dz
+    h2 = h * h
+    if r2 >= 4.0 * h2:
+        return False
+    t = r2 / h2 * par[P_TSCALE]
+    k = int(t)
+    f = t - k
+    grad = par[P_CG] * (table[k] + f * (table[k + 1] - table[k]))
+    vr = ((ub - gu) * dx + (vb - gv) * dy + (wb - gw_) * dz) * grad
+    coef = prb + prg
+    if flags[G_AV] and vr > 0.0:  # approaching (grad < 0)
+        mu = h * vr / (grad * (r2 + 0.01 * h2))
+        coef += (-par[P_ALPHA] * par[P_CS] * mu + par[P_BETA] * mu * mu) / (0.5 * (rhob + rhog))
+    coef *= grad * mg
+    out[0] = -coef * dx
+    out[1] = -coef * dy
+    out[2] = -coef * dz
+    out[3] = mg / rhog * vr
+    return True
+
+
+@jit
+def solid_forces(x, v, rho, p, m, n, order, start, nc, lo, size, centre, v_s, w_s, a_s, radius, k_mlj, d0, d_visc,
+                 wall_p, wall_n, grav, par, flags, table, acc, drho, f_s, t_s, counts):
+    """Add the fluid-sphere forces of the module doc to the real particles' acc (m/s^2) and
+    drho (kg/m^3/s), and write the opposite force (N; N/m in 2D) and torque on each sphere
+    into f_s, t_s (S, 3). ``order, start, nc, lo, size``: the SPH cell sort of the step
+    (entries order[q] >= n are wall ghosts and are skipped). par / flags: see P_* / G_*."""
+    ns = centre.shape[0]
+    ndim = 3 if flags[G_DIM] == 3 else 2
+    h = par[P_H]
+    mode = flags[G_GHOSTS]
+    use_mlj = flags[G_MLJ] != 0
+    use_fr = flags[G_FRICTION] != 0
+    out = np.zeros(4)
+    for j in range(ns):
+        for c in range(3):
+            f_s[j, c] = 0.0
+            t_s[j, c] = 0.0
+        rs = radius[j]
+        reach = 0.0
+        if use_mlj:
+            reach = max(reach, d0[j])
+        if use_fr:
+            reach = max(reach, d_visc[j])
+        if mode == GHOSTS_A:
+            reach = max(reach, min(h, rs))
+        elif mode == GHOSTS_B:
+            reach = max(reach, min(2.0 * h, rs))
+        if reach <= 0.0:
+            continue
+        R = rs + reach
+        x0, x1 = _cell_range(centre[j, 0], R, lo, size, nc, 0)
+        y0, y1 = _cell_range(centre[j, 1], R, lo, size, nc, 1)
+        z0, z1 = (_cell_range(centre[j, 2], R, lo, size, nc, 2) if ndim == 3 else (0, 0))
+        for cz in range(z0, z1 + 1):
+            for cy in range(y0, y1 + 1):
+                row = (cz * nc[1] + cy) * nc[0]
+                for q in range(start[row + x0], start[row + x1 + 1]):
+                    a = order[q]
+                    if a >= n:
+                        continue
+                    rx = x[a, 0] - centre[j, 0]
+                    ry = x[a, 1] - centre[j, 1]
+                    rz = x[a, 2] - centre[j, 2]
+                    r = math.sqrt(rx * rx + ry * ry + rz * rz)
+                    dw = r - rs
+                    if dw >= reach:
+                        continue
+                    if dw < 0.0:
+                        counts[C_INSIDE] += 1
+                    if r > 0.0:
+                        ex, ey, ez = rx / r, ry / r, rz / r
+                    else:
+                        ex, ey, ez = 0.0, 1.0, 0.0
+                    # surface velocity at the foot point c + r_s e
+                    sx = v_s[j, 0] + rs * (w_s[j, 1] * ez - w_s[j, 2] * ey)
+                    sy = v_s[j, 1] + rs * (w_s[j, 2] * ex - w_s[j, 0] * ez)
+                    sz = v_s[j, 2] + rs * (w_s[j, 0] * ey - w_s[j, 1] * ex)
+                    ux, uy, uz = v[a, 0] - sx, v[a, 1] - sy, v[a, 2] - sz
+                    un = ux * ex + uy * ey + uz * ez
+                    fx = fy = fz = 0.0  # force (N) on particle a from sphere j
+                    if use_mlj and dw < d0[j]:
+                        qq = (d0[j] - dw) / (d0[j] + rs)
+                        fn = k_mlj[j] * qq * qq * qq * qq
+                        fx += fn * ex
+                        fy += fn * ey
+                        fz += fn * ez
+                        counts[C_MLJ] += 1
+                    if use_fr and dw < d_visc[j]:
+                        tx, ty, tz = ux - un * ex, uy - un * ey, uz - un * ez
+                        vt = math.sqrt(tx * tx + ty * ty + tz * tz)
+                        if vt > 0.0:
+                            ft = par[P_MUS] * math.tanh(par[P_ISLOPE] * vt)  # |F_t| / |v_t|
+                            fx -= ft * tx
+                            fy -= ft * ty
+                            fz -= ft * tz
+                        counts[C_FRICTION] += 1
+                    if mode != GHOSTS_NONE and dw > 0.0 and dw < min(h if mode == GHOSTS_A else 2.0 * h, rs):
+                        gx = centre[j, 0] + (rs - dw) * ex
+                        gy = centre[j, 1] + (rs - dw) * ey
+                        gz = centre[j, 2] + (rs - dw) * ez
+                        if not _ghost_dropped(gx, gy, gz, j, centre, radius, wall_p, wall_n):
+                            counts[C_GHOSTS] += 1
+                            # mirrored velocity: normal part (relative to the surface) reversed
+                            gu = v[a, 0] - 2.0 * un * ex
+                            gv = v[a, 1] - 2.0 * un * ey
+                            gw_ = v[a, 2] - 2.0 * un * ez
+                            pg = p[a]
+                            rhog = rho[a]
+                            if flags[G_HYDRO]:
+                                # p' = p + rho (g - a_s).(x' - x), x' - x = -2 dw e
+                                pg += rho[a] * -2.0 * dw * ((grav[0] - a_s[j, 0]) * ex + (grav[1] - a_s[j, 1]) * ey
+                                                             + (grav[2] - a_s[j, 2]) * ez)
+                                ratio = 1.0 + pg / par[P_B]
+                                if ratio > 0.0:
+                                    rhog = par[P_RHO0] * ratio ** (1.0 / 7.0)
+                            prg = pg / (rhog * rhog)
+                            if mode == GHOSTS_A:
+                                if _pair(x[a, 0], x[a, 1], x[a, 2], v[a, 0], v[a, 1], v[a, 2], rho[a],
+                                         p[a] / (rho[a] * rho[a]), gx, gy, gz, gu, gv, gw_, rhog, prg, m[a], par,
+                                         flags, table, out):
+                                    counts[C_GHOST_PAIRS] += 1
+                                    fx += m[a] * out[0]
+                                    fy += m[a] * out[1]
+                                    fz += m[a] * out[2]
+                                    drho[a] += rho[a] * out[3]
+                            else:
+                                mg = m[a] * ((rs - dw) / (rs + dw)) ** (ndim - 1)
+                                _layer_ghost(j, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, ex, ey, ez, x, v, rho, p, m,
+                                             n, order, start, nc, lo, size, ndim, centre, par, flags, table, out, acc,
+                                             drho, f_s, t_s, counts)
+                    if fx != 0.0 or fy != 0.0 or fz != 0.0:
+                        acc[a, 0] += fx / m[a]
+                        acc[a, 1] += fy / m[a]
+                        acc[a, 2] += fz / m[a]
+                        f_s[j, 0] -= fx
+                        f_s[j, 1] -= fy
+                        f_s[j, 2] -= fz
+                        t_s[j, 0] -= ry * fz - rz * fy
+                        t_s[j, 1] -= rz * fx - rx * fz
+                        t_s[j, 2] -= rx * fy - ry * fx
+
+
+@jit
+def _layer_ghost(j, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, ex, ey, ez, x, v, rho, p, m, n, order, start, nc, lo,
+                 size, ndim, centre, par, flags, table, out, acc, drho, f_s, t_s, counts):
+    """Mode B: the ghost (gx.., mass mg) acts on every real particle within 2h of it on the
+    same side of sphere j; the opposite forces go to sphere j."""
+    cx = min(max(int(math.floor((gx - lo[0]) / size)), 0), nc[0] - 1)
+    cy = min(max(int(math.floor((gy - lo[1]) / size)), 0), nc[1] - 1)
+    cz = min(max(int(math.floor((gz - lo[2]) / size)), 0), nc[2] - 1) if ndim == 3 else 0
+    for zz in range(max(cz - 1, 0), min(cz + 1, nc[2] - 1) + 1):
+        for yy in range(max(cy - 1, 0), min(cy + 1, nc[1] - 1) + 1):
+            row = (zz * nc[1] + yy) * nc[0]
+            for q in range(start[row + max(cx - 1, 0)], start[row + min(cx + 1, nc[0] - 1) + 1]):
+                b = order[q]
+                if b >= n:
+                    continue
+                bx = x[b, 0] - centre[j, 0]
+                by = x[b, 1] - centre[j, 1]
+                bz = x[b, 2] - centre[j, 2]
+                if bx * ex + by * ey + bz * ez <= 0.0:  # the other side of the sphere
+                    continue
+                if not _pair(x[b, 0], x[b, 1], x[b, 2], v[b, 0], v[b, 1], v[b, 2], rho[b], p[b] / (rho[b] * rho[b]),
+                             gx, gy, gz, gu, gv, gw_, rhog, prg, mg, par, flags, table, out):
+                    continue
+                counts[C_GHOST_PAIRS] += 1
+                acc[b, 0] += out[0]
+                acc[b, 1] += out[1]
+                acc[b, 2] += out[2]
+                drho[b] += rho[b] * out[3]
+                fx, fy, fz = m[b] * out[0], m[b] * out[1], m[b] * out[2]
+                f_s[j, 0] -= fx
+                f_s[j, 1] -= fy
+                f_s[j, 2] -= fz
+                t_s[j, 0] -= by * fz - bz * fy
+                t_s[j, 1] -= bz * fx - bx * fz
+                t_s[j, 2] -= bx * fy - by * fx

@@ -1,0 +1,87 @@
+"""The fluid-solid hook the SPH solver calls in every force evaluation.
+
+It holds the sphere kinematics the fluid should see at that evaluation (set by the
+coupled stepper), calls :func:`coupler.coupling.kernels.solid_forces`, and keeps the
+resulting force and torque on every sphere (N, N m; per metre of depth in 2D).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from sph.kernel import EXP_TABLE, TABLE_SCALE, kernel_constants
+
+from ..scene import Scene
+from . import kernels as K
+
+
+class SolidLoad:
+    """Fluid-sphere forces of a scene's coupling effects (``mlj``, ``ghosts``, ``friction``)."""
+
+    def __init__(self, scene: Scene, radius: np.ndarray):
+        fl, cp, plan = scene.fluid, scene.coupling, scene.plan
+        n = int(radius.shape[0])
+        self.radius = np.ascontiguousarray(radius, dtype=float)
+        self.centre = np.zeros((n, 3))
+        self.velocity = np.zeros((n, 3))
+        self.omega = np.zeros((n, 3))
+        self.accel = np.zeros((n, 3))
+        self.force = np.zeros((n, 3))
+        self.torque = np.zeros((n, 3))
+        self.k = np.ascontiguousarray(cp.k, dtype=float)
+        self.d0 = np.ascontiguousarray(cp.delta_w0, dtype=float)
+        self.d_visc = np.ascontiguousarray(cp.d_visc, dtype=float)
+        self.wall_p = np.ascontiguousarray(scene.walls.point, dtype=float).reshape(-1, 3)
+        self.wall_n = np.ascontiguousarray(scene.walls.normal, dtype=float).reshape(-1, 3)
+        self.gravity = scene.gravity.astype(float).copy() if plan.has("gravity") else np.zeros(3)
+        _, cg = kernel_constants(fl.h, scene.dimension)
+        par = np.zeros(10)
+        par[K.P_H], par[K.P_CG], par[K.P_ALPHA], par[K.P_BETA] = fl.h, cg, fl.alpha, fl.beta
+        par[K.P_CS], par[K.P_MUS], par[K.P_ISLOPE] = fl.c_s, cp.mu_s, cp.friction_slope
+        par[K.P_RHO0], par[K.P_B], par[K.P_TSCALE] = fl.rho0, fl.B, TABLE_SCALE
+        self.par = par
+        flags = np.zeros(6, dtype=np.int64)
+        flags[K.G_MLJ] = plan.has("mlj")
+        flags[K.G_FRICTION] = plan.has("friction")
+        flags[K.G_GHOSTS] = (K.GHOSTS_NONE if not plan.has("ghosts")
+                             else K.GHOSTS_A if cp.ghost_mode == "A" else K.GHOSTS_B)
+        flags[K.G_HYDRO] = cp.ghost_hydrostatic
+        flags[K.G_AV] = plan.has("artificial_viscosity")
+        flags[K.G_DIM] = scene.dimension
+        self.flags = flags
+        self.counts = np.zeros(K.N_COUNTS, dtype=np.int64)
+        self.calls = 0
+
+    def set_spheres(self, centre: np.ndarray, velocity: np.ndarray, omega: np.ndarray,
+                    accel: np.ndarray | None = None) -> None:
+        """Sphere kinematics the next evaluations see (m, m/s, rad/s, m/s^2; (S, 3))."""
+        self.centre[:] = centre
+        self.velocity[:] = velocity
+        self.omega[:] = omega
+        self.accel[:] = 0.0 if accel is None else accel
+
+    def __call__(self, x, v, rho, p, m, n, order, start, nc, lo, size, acc, drho) -> None:
+        K.solid_forces(x, v, rho, p, m, n, order, start, nc, lo, size, self.centre, self.velocity, self.omega,
+                       self.accel, self.radius, self.k, self.d0, self.d_visc, self.wall_p, self.wall_n, self.gravity,
+                       self.par, self.flags, EXP_TABLE, acc, drho, self.force, self.torque, self.counts)
+        self.calls += 1
+
+    def evaluate(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray, p: np.ndarray, m: np.ndarray,
+                 h: float, dim: int) -> tuple[np.ndarray, np.ndarray]:
+        """The forces on their own, for particles outside a solver (tests, diagnostics):
+        sorts x into 2h cells and returns (acc, drho) of the particles from the spheres;
+        the sphere loads are left in ``force`` and ``torque``."""
+        from sph.kernels import cell_sort
+        n = int(x.shape[0])
+        order, start, nc, lo, size = cell_sort(x, n, 2.0 * h, dim)
+        acc = np.zeros((n, 3))
+        drho = np.zeros(n)
+        self(x, v, rho, p, m, n, order, start, nc, lo, size, acc, drho)
+        return acc, drho
+
+    def counters(self) -> dict[str, int]:
+        """Interactions counted since the start: MLJ, friction, ghosts made, ghost pairs,
+        particles found inside a sphere (summed over evaluations)."""
+        c = self.counts
+        return {"evaluations": self.calls, "mlj": int(c[K.C_MLJ]), "friction": int(c[K.C_FRICTION]),
+                "ghosts": int(c[K.C_GHOSTS]), "ghost_pairs": int(c[K.C_GHOST_PAIRS]),
+                "inside": int(c[K.C_INSIDE])}

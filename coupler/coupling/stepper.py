@@ -1,0 +1,129 @@
+"""Coupled SPH-DEM stepping: the SPH step drives the DEM backend through its interface.
+
+One coupled step (dt from the fluid's (P6) step and the DEM's contact step):
+
+1. read the sphere state (id order) from the backend: x_n, v_n, omega_n, a_n = F_n/m;
+2. fluid evaluation 1 with the spheres at x_n (MLJ, ghosts, friction on the particles);
+3. fluid predictor to the midpoint; the spheres predicted to the midpoint too:
+   ``x_h = x_n + dt/2 v_n``, ``v_h = v_n + dt/2 a_n`` (omega held);
+4. fluid evaluation 2 at the midpoint; its force and torque on every sphere (the exact
+   opposite of what the spheres did to the fluid) is the fluid load of the step;
+5. fluid corrector; the backend advances the spheres by dt with that load held constant
+   (``set_external`` then ``advance(dt, n_sub)``).
+
+The load at the midpoint makes the exchange second order, like the predictor-corrector
+itself (SPEC section 1: fluid-sediment forces are evaluated at both stages).
+
+Modes (``coupling.mode``):
+
+- **synchronous** (the paper's): ``dt = min(dt_P6, dt_DEM)``, one DEM step per SPH step. With
+  ``dem.integrator = "predictor_corrector"`` on the native backend the spheres then go
+  through the same midpoint scheme as the fluid, with their contacts evaluated at both
+  stages. Stiff contacts (granite: dt_DEM ~ 1e-7 s) throttle the fluid to the DEM's step.
+- **subcycled** (default; as LIGGGHTS couplings run): the SPH step is the largest whole
+  number of DEM steps not above dt_P6 (``n_sub = floor(dt_P6 / dt_DEM)``, ``dt = n_sub
+  dt_DEM``), so the DEM step never changes (LIGGGHTS re-runs its setup on every change); when
+  dt_DEM >= dt_P6 it is one DEM step of dt_P6, i.e. synchronous.
+
+Wall-clock time is split into ``sph`` (the fluid step without the fluid-solid kernel),
+``solid`` (that kernel), ``dem`` (the backend's advance) and ``exchange`` (state read,
+midpoint prediction, load hand-over).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..dem.backend import DEMBackend
+from ..scene import Scene
+from .solid import SolidLoad
+
+
+class _TimedSolid:
+    """Wraps the fluid-solid hook to time it."""
+
+    def __init__(self, solid: SolidLoad, timers: dict):
+        self.solid, self.timers = solid, timers
+
+    def __call__(self, *args) -> None:
+        t = time.perf_counter()
+        self.solid(*args)
+        self.timers["solid"] += time.perf_counter() - t
+
+
+class CoupledStepper:
+    """Fluid (:class:`sph.solver.FluidSolver`) and spheres (a DEM backend) stepped together."""
+
+    def __init__(self, scene: Scene, backend: DEMBackend, dem_dt: float):
+        from sph.solver import FluidSolver
+        self.scene = scene
+        self.backend = backend
+        self.dem_dt = float(dem_dt)
+        self.mode = scene.coupling.mode
+        self.fluid = FluidSolver(scene)
+        st = backend.state()
+        self.solid = SolidLoad(scene, st.radius)
+        self.timers = {"sph": 0.0, "solid": 0.0, "dem": 0.0, "exchange": 0.0}
+        self.fluid.solid = _TimedSolid(self.solid, self.timers)
+        self.free = ~np.asarray(scene.spheres.fixed, dtype=bool)
+        self.steps = 0
+        self.dem_steps = 0
+        self.last_substeps = 1
+
+    @property
+    def time(self) -> float:
+        return self.fluid.time
+
+    def _rule(self, dt_p6: float) -> float:
+        d = self.dem_dt
+        if self.mode == "synchronous" or d >= dt_p6:
+            return min(dt_p6, d)
+        return math.floor(dt_p6 / d) * d
+
+    def step(self, dt_limit: float | None = None) -> float:
+        """One coupled step (see module doc); returns dt (s)."""
+        t0 = time.perf_counter()
+        st = self.backend.state()
+        x, v, w = st.position, st.velocity, st.omega
+        a = np.where(self.free[:, None], st.force / st.mass[:, None], 0.0)
+        solid = self.solid
+        solid.set_spheres(x, v, w, a)
+
+        def at_half(dt: float) -> None:
+            t = time.perf_counter()
+            solid.set_spheres(x + 0.5 * dt * v, v + 0.5 * dt * a, w, a)
+            self.timers["exchange"] += time.perf_counter() - t
+
+        t1 = time.perf_counter()
+        solid_before = self.timers["solid"]
+        dt = self.fluid.step(dt_limit=dt_limit, dt_rule=self._rule, at_half=at_half)
+        t2 = time.perf_counter()
+        self.backend.set_external(solid.force, solid.torque)
+        t3 = time.perf_counter()
+        nsub = 1 if self.mode == "synchronous" else max(1, math.ceil(dt / self.dem_dt - 1e-9))
+        self.backend.advance(dt, nsub)
+        t4 = time.perf_counter()
+        tm = self.timers
+        tm["exchange"] += (t1 - t0) + (t3 - t2)
+        tm["sph"] += (t2 - t1) - (tm["solid"] - solid_before)
+        tm["dem"] += t4 - t3
+        self.steps += 1
+        self.dem_steps += nsub
+        self.last_substeps = nsub
+        return dt
+
+    def advance_to(self, t: float) -> int:
+        """Coupled steps until time t (s) exactly; returns their number."""
+        k = 0
+        while self.fluid.time < t * (1 - 1e-12):
+            self.step(dt_limit=t - self.fluid.time)
+            k += 1
+        self.fluid.check_finite()
+        return k
+
+    def fluid_load(self) -> tuple[np.ndarray, np.ndarray]:
+        """Force (N) and torque (N m) of the fluid on each sphere at the last evaluation
+        (per metre of depth in 2D)."""
+        return self.solid.force.copy(), self.solid.torque.copy()
