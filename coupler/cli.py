@@ -83,6 +83,12 @@ def cmd_study(args) -> int:
     if args.study == "collision":
         from .studies.collision import main as study_main
         return study_main(out=Path(args.out), quick=args.quick)
+    if args.study == "buoyancy":
+        from .studies.buoyancy import main as study_main
+        return study_main(out=Path(args.out), quick=args.quick)
+    if args.study == "settling":
+        from .studies.settling import main as study_main
+        return study_main(out=Path(args.out), quick=args.quick)
     raise SystemExit(f"unknown study {args.study!r}")
 
 
@@ -124,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_scenes)
 
     p = sub.add_parser("study", help="accuracy-cost studies")
-    p.add_argument("study", choices=["collision"])
+    p.add_argument("study", choices=["collision", "buoyancy", "settling"])
     p.add_argument("--out", default="out/study", help="directory for the table (CSV, JSON) and plots (PNG)")
     p.add_argument("--quick", action="store_true", help="fewer moduli and steps (a smoke run)")
     p.set_defaults(func=cmd_study)
@@ -157,6 +163,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except (UnresolvedContactError, BackendUnavailable) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except UnicodeDecodeError as exc:
+        # a binary scene file: tomllib decodes it as UTF-8 and read_toml lets the error through
+        if getattr(args, "scene", None) is None or not isinstance(exc.object, bytes):
+            raise
+        byte = exc.object[exc.start:exc.start + 1].hex()
+        print(SceneError([("(file)", f"not valid TOML: not UTF-8 text (byte 0x{byte} at offset {exc.start})")],
+                         source=args.scene), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

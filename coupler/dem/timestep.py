@@ -115,8 +115,11 @@ def resolve(dt: float, t_contact: float, v_close: float, scene: Scene, source: s
     what = (f"dt = {dt:.4g} s resolves a contact of {t_contact:.4g} s (closing speed {v_close:.3g} m/s) "
             f"with only {steps:.1f} steps; at least {n.min_steps_per_contact:g} are needed")
     if n.unresolved == "refuse":
-        raise UnresolvedContactError(what + ". Lower numerics.dt, leave it out for automatic control, "
-                                     "or set numerics.unresolved = \"reduce\".")
+        if source == "fixed":
+            raise UnresolvedContactError("numerics.dt: " + what + ". Lower numerics.dt, leave it out for automatic "
+                                         "control, or set numerics.unresolved = \"reduce\".")
+        raise UnresolvedContactError("numerics.max_closing_speed: " + what + ". Set numerics.max_closing_speed to "
+                                     "the fastest closing speed expected, or numerics.unresolved = \"reduce\".")
     if n.unresolved == "warn":
         msg = what + " (running anyway: numerics.unresolved = \"warn\")"
         warnings.warn(msg, UnresolvedContactWarning, stacklevel=2)

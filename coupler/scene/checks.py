@@ -24,6 +24,12 @@ def effect_inputs(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
                 mat = scene.materials[m]
                 if getattr(mat, key) is None:
                     problems.append((f"materials.{mat.name}.{key}", f"effect {name!r} needs {key} for every material in use"))
+            # the backends build a pair table over every defined material, used or not
+            for m, mat in enumerate(scene.materials):
+                if m not in used and getattr(mat, key) is None:
+                    problems.append((f"materials.{mat.name}.{key}",
+                                     f"effect {name!r} needs {key} for every material, unused ones too "
+                                     f"(no sphere or wall uses {mat.name!r}: give {key} or remove the material)"))
         if eff.requires_walls and scene.walls.count == 0:
             problems.append(("walls", f"effect {name!r} needs plane walls: add [[walls]] or set domain.walls = true"))
     wall_users = [n for n in scene.plan.effects if REGISTRY[n].requires_walls]
@@ -110,9 +116,17 @@ def fluid_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
     if fluid is None:
         return problems
     dim = scene.dimension
+    lo, hi = scene.lo[:dim].tolist(), scene.hi[:dim].tolist()
+    for k, block in enumerate(spec.fluid):
+        if len(block.lo) != dim or len(block.hi) != dim:
+            continue
+        if any(a < b for a, b in zip(block.lo, lo)):
+            problems.append((f"fluid[{k}].lo", f"{list(block.lo)} reaches below the domain's lo {lo}"))
+        if any(a > b for a, b in zip(block.hi, hi)):
+            problems.append((f"fluid[{k}].hi", f"{list(block.hi)} reaches beyond the domain's hi {hi}"))
     x = fluid.position[:, :dim]
     out = np.flatnonzero(((x < scene.lo[:dim]) | (x > scene.hi[:dim])).any(axis=1))
-    if len(out):
+    if len(out) and not any(path.startswith("fluid[") for path, _ in problems):
         problems.append(("fluid", f"{len(out)} fluid particles lie outside the domain (first at "
                                   f"{fluid.position[out[0], :dim].tolist()})"))
     for k in range(scene.walls.count):
@@ -138,8 +152,25 @@ def numerics_consistent(scene: Scene) -> list[tuple[str, str]]:
     return problems
 
 
+def non_finite(raw, path: str = "") -> list[tuple[str, str]]:
+    """Every number in the scene is finite (TOML allows ``inf`` and ``nan``)."""
+    problems = []
+    if isinstance(raw, dict):
+        for key, value in raw.items():
+            problems += non_finite(value, f"{path}.{key}" if path else str(key))
+    elif isinstance(raw, list):
+        for k, value in enumerate(raw):
+            problems += non_finite(value, f"{path}[{k}]")
+    elif isinstance(raw, float) and not np.isfinite(raw):
+        problems.append((path or "(top level)", f"must be a finite number (found {raw})"))
+    return problems
+
+
 def scene_problems(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
     """All whole-scene checks."""
+    found = non_finite(scene.raw)
+    if found:  # the other checks would compare with nan or inf
+        return found
     tol = scene.numerics.overlap_tolerance
     return (effect_inputs(scene, spec) + spheres_in_domain(scene) + spheres_clear_of_walls(scene, tol)
             + spin_needs_rotation(scene) + initial_overlaps(scene, tol) + numerics_consistent(scene)

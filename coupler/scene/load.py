@@ -33,6 +33,8 @@ def resolve_scene_path(name_or_path: str) -> Path:
     p = Path(name_or_path)
     if p.is_file():
         return p
+    if p.is_dir():
+        raise SceneError([("(file)", "is a directory, not a scene file")], source=name_or_path)
     if p.suffix == "" and name_or_path in builtin_scenes():
         return Path(str(resources.files("coupler.scenes") / f"{name_or_path}.toml"))
     known = ", ".join(builtin_scenes())
@@ -49,6 +51,9 @@ def read_toml(path: Path) -> dict:
         raise SceneError([("(file)", f"cannot read: {exc.strerror or exc}")], source=str(path)) from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError([("(file)", f"not valid TOML: {exc}")], source=str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise SceneError([("(file)", f"not valid TOML: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
+                                     f"offset {exc.start})")], source=str(path)) from None
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:

@@ -79,6 +79,11 @@ def problems(scene: Scene) -> list[tuple[str, str]]:
     if scene.plan.contact_law is None:
         out.append(("effects", "the liggghts backend needs a contact law (hertz or linear)"))
         return out
+    if law_code(scene) == LAW_HERTZ:
+        for mat in scene.materials:  # every material is an atom type with a poissonsRatio
+            if mat.nu is not None and mat.nu < 0.0:
+                out.append((f"materials.{mat.name}.nu", f"LIGGGHTS 3.8 needs 0 <= nu <= 0.5 (its poissonsRatio "
+                                                        f"check; found {mat.nu:g}): use the native backend"))
     for k in range(scene.walls.count):
         if _axis(scene.walls.normal[k]) is None:
             out.append((f"walls[{k}].normal", "LIGGGHTS primitive walls must be axis-aligned planes"))
