@@ -39,6 +39,10 @@ setup() {
         fi
     fi
     command -v "$BASE_PYTHON" >/dev/null || apt_install python3
+    # Numba's OpenMP threading layer (coupler/_numba.py prefers it: TBB slowed the SPH step)
+    if ! ldconfig -p | grep -q libgomp.so.1 && command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+        apt_install libgomp1 || echo "setup: libgomp1 missing; Numba falls back to its workqueue threads" >&2
+    fi
     if [ ! -x "$PYTHON" ]; then
         # Debian's own python3 needs python3-venv for this (and refuses system-wide pip installs)
         "$BASE_PYTHON" -m venv "$VENV" 2>/dev/null || { rm -rf "$VENV"; apt_install python3-venv; "$BASE_PYTHON" -m venv "$VENV"; }

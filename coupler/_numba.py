@@ -6,7 +6,16 @@ specialisation. Set NUMBA_DISABLE_JIT=1 to debug kernels as plain Python.
 """
 from __future__ import annotations
 
+import os
+
 import numba
+
+# Threading layer: OpenMP first. Measured here (2 cores, Numba 0.68, TBB 2022): under TBB
+# the SPH step slowed progressively within one run (800 steps of a 236-particle tank took
+# 0.44, 1.2, 3.0, 5.1 s in turn), while OpenMP stayed flat at 0.17-0.20 s and workqueue at
+# 1.0-1.1 s. NUMBA_THREADING_LAYER in the environment still wins.
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 jit = numba.njit(cache=True, nogil=True, fastmath=False)
 jit_inline = numba.njit(cache=True, nogil=True, inline="always")

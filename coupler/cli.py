@@ -88,7 +88,7 @@ def cmd_study(args) -> int:
         return study_main(out=Path(args.out), quick=args.quick)
     if args.study == "settling":
         from .studies.settling import main as study_main
-        return study_main(out=Path(args.out), quick=args.quick)
+        return study_main(out=Path(args.out), quick=args.quick, y_eq=args.y_eq)
     raise SystemExit(f"unknown study {args.study!r}")
 
 
@@ -132,7 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("study", help="accuracy-cost studies")
     p.add_argument("study", choices=["collision", "buoyancy", "settling"])
     p.add_argument("--out", default="out/study", help="directory for the table (CSV, JSON) and plots (PNG)")
-    p.add_argument("--quick", action="store_true", help="fewer moduli and steps (a smoke run)")
+    p.add_argument("--quick", action="store_true", help="a smaller, shorter version (a smoke run)")
+    p.add_argument("--y-eq", type=float, default=None, dest="y_eq",
+                   help="settling: y_eq of the MLJ law (default: the settling scene's, from the buoyancy study)")
     p.set_defaults(func=cmd_study)
 
     p = sub.add_parser("validate-dem", help="the same DEM cases on native and LIGGGHTS, against closed forms")

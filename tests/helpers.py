@@ -31,3 +31,20 @@ def sphere(position, velocity=None, radius=0.015, material="granite", **kw) -> d
     return out
 
 
+
+
+def tank_scene(spheres, spacing=0.01, width=0.2, depth=0.1, height=None, effects=None, coupling=None,
+               t_end=0.1, materials=None, **extra) -> dict:
+    """A 2D water tank (walls on every face) of ``width`` x ``depth`` with spheres: the
+    coupled scenes of the tests."""
+    effects = effects or ["gravity", "sph", "artificial_viscosity", "wall_ghosts", "wall_repulsion", "mlj", "ghosts",
+                          "friction", "hertz", "damping", "walls"]
+    mats = materials or {"granite": dict(GRANITE, restitution=0.5)}
+    raw = scene_dict(2, effects=effects, spheres=spheres, materials=mats,
+                     domain={"lo": [0.0, 0.0], "hi": [width, height or 1.4 * depth], "walls": True},
+                     fluid=[{"lo": [0.0, 0.0], "hi": [width, depth]}],
+                     sph={"spacing": spacing, "u_ref": 1.0, "alpha": 0.1},
+                     coupling=dict(coupling or {"y_eq": 0.4}),
+                     numerics={"t_end": t_end, "max_closing_speed": 1.0})
+    raw.update(copy.deepcopy(extra))
+    return raw

@@ -86,9 +86,11 @@ def build_coupling(spec: SceneSpec, effects: tuple[str, ...], dim: int, gravity:
                 ref[:] = 0.5 * fluid.rho0 * cs.settling_speed ** 2 * s ** (dim - 1)
             else:
                 ref[:] = float(cs.reference_force)
-            delta_weq = cs.y_eq * h
+            delta_weq = cs.y_eq * (h if cs.y_eq_of == "h" else d0[0])
             if not delta_weq < d0.min():
-                problems.append(("coupling.y_eq", f"y_eq h ({delta_weq:g} m) must be below delta_w0 ({d0.min():g} m)"))
+                problems.append(("coupling.y_eq", f"delta_weq = y_eq h = {delta_weq:g} m must be below delta_w0 "
+                                                  f"({d0.min():g} m): lower y_eq, or set coupling.y_eq_of = "
+                                                  "\"delta_w0\" to scale it with the range"))
                 return None
             k[:] = ref * ((d0 + r_s) / (d0 - delta_weq)) ** 4
     d_visc = np.full(n, (cs.friction_distance_h if cs.friction_distance_h is not None else cs.delta_w0_h) * h)

@@ -213,8 +213,8 @@ class CouplingSpec:
     "subcycled" (default: each SPH step is a whole number of DEM steps, the fluid load held
     constant over them; one DEM step, i.e. synchronous, whenever the contact step allows).
     MLJ (P17): range ``delta_w0_h`` (delta_w0 = delta_w0_h h, default 1). Stiffness ``k``
-    (N; N/m in 2D) directly, or calibrated by (P19) from ``y_eq`` (delta_weq = y_eq h) and a
-    reference force: ``reference_force`` = "hydrostatic" (the paper's buoyancy example:
+    (N; N/m in 2D) directly, or calibrated by (P19) from ``y_eq`` (delta_weq = y_eq h, or
+    y_eq delta_w0 with ``y_eq_of = "delta_w0"``) and a reference force: ``reference_force`` = "hydrostatic" (the paper's buoyancy example:
     (h_f - z_s) g rho_f s^(d-1), h_f the initial fluid top, z_s the sphere centre),
     "dynamic" (the settling example: 0.5 rho_f w_s^2 s^(d-1) with ``settling_speed`` w_s), or
     a number (N; N/m in 2D).
@@ -231,6 +231,7 @@ class CouplingSpec:
     delta_w0_h: Annotated[float, Strict(), Field(gt=0.0, le=4.0)] = 1.0
     k: Optional[Positive] = None
     y_eq: Annotated[float, Strict(), Field(gt=-10.0, lt=1.0)] = 0.0
+    y_eq_of: Literal["h", "delta_w0"] = "h"
     reference_force: Union[Literal["hydrostatic", "dynamic"], Positive] = "hydrostatic"
     settling_speed: Optional[Positive] = None
     ghost_mode: Literal["A", "B"] = "A"
