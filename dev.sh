@@ -66,7 +66,7 @@ case "$cmd" in
     setup) setup ;;
     run)
         setup
-        if [ $# -eq 0 ]; then set -- pile --dem auto; fi
+        if [ $# -eq 0 ]; then set -- settling --dem auto; fi
         exec $PYTHON -m coupler.cli run "$@" ;;
     test)
         setup

@@ -8,6 +8,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 
 def _add_scene_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", help="a scene file, or the name of a shipped scene (see `coupler scenes`)")
@@ -60,6 +62,20 @@ def cmd_run(args) -> int:
         if result.output is not None:
             print(f"output: {result.output} (+ {result.output.with_suffix('.xdmf').name} for ParaView)")
         return 0
+    if result.coupled is not None:
+        c = result.coupled
+        wall = sum(c.timers.values()) or 1.0
+        split = ", ".join(f"{k} {100 * v / wall:.0f} %" for k, v in c.timers.items())
+        s0 = result.final
+        print(f"{scene.name}: {c.fluid.n} fluid particles, {scene.spheres.count} spheres, {c.steps} coupled steps "
+              f"({c.dem_steps} DEM steps of {c.dem_dt:.3g} s, {c.mode}) in {result.wall_seconds:.2f} s wall ({split})")
+        if scene.spheres.count <= 3:
+            for k in range(scene.spheres.count):
+                print(f"  sphere {k + 1}: position {np.round(s0.position[k, :scene.dimension], 5).tolist()} m, "
+                      f"velocity {np.round(s0.velocity[k, :scene.dimension], 4).tolist()} m/s")
+        if result.output is not None:
+            print(f"output: {result.output} (+ {result.output.with_suffix('.xdmf').name} for ParaView)")
+        return 0
     st = result.step
     print(f"{scene.name}: {result.steps} steps of {st.dt:.4g} s ({st.source}; shortest contact {st.t_contact:.4g} s "
           f"= {st.steps_per_contact:.0f} steps at {st.v_close:.3g} m/s) in {result.wall_seconds:.2f} s wall")
@@ -104,6 +120,9 @@ def cmd_bench(args) -> int:
     if args.what == "sph":
         from .bench.sph import main as bench_main
         return bench_main(sizes=args.sizes or [10000, 50000, 200000], steps=args.steps or 20, json_path=args.json)
+    if args.what == "coupled":
+        from .bench.coupled import main as bench_main
+        return bench_main(sizes=args.sizes or [20000], steps=args.steps or 50, json_path=args.json)
     raise SystemExit(f"unknown benchmark {args.what!r}")
 
 
@@ -143,10 +162,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_validate_dem)
 
     p = sub.add_parser("bench", help="benchmarks (print a table, optionally write JSON)")
-    p.add_argument("what", choices=["dem", "sph"])
+    p.add_argument("what", choices=["dem", "sph", "coupled"])
     p.add_argument("--sizes", type=int, nargs="+", default=None,
-                   help="sphere counts (dem: 1000 10000) or particle counts (sph: 10000 50000 200000)")
-    p.add_argument("--steps", type=int, default=None, help="timed steps per size (dem: 2000, sph: 20)")
+                   help="sphere counts (dem: 1000 10000) or fluid particle counts (sph: 10000 50000 200000; "
+                        "coupled: 20000, with 100 spheres)")
+    p.add_argument("--steps", type=int, default=None, help="timed steps per size (dem: 2000, sph: 20, coupled: 50)")
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.set_defaults(func=cmd_bench)
     return parser

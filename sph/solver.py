@@ -66,6 +66,7 @@ class FluidSolver:
         self.steps = 0
         self.last_dt = 0.0
         self.last_p6 = 0.0
+        self.last_a_max = 0.0
         self.counters = {"evaluations": 0, "ghosts_made": 0, "wall_repulsion": 0, "gravity": 0,
                          "artificial_viscosity": 0}
         self._cap = 0
@@ -158,6 +159,7 @@ class FluidSolver:
         f0 = self.rates(x0, v0, r0)
         dt = self.p6_step(f0.a_max)
         self.last_p6 = dt
+        self.last_a_max = f0.a_max
         if dt_rule is not None:
             dt = dt_rule(dt)
         if dt_limit is not None:

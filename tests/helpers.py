@@ -38,8 +38,8 @@ def tank_scene(spheres, spacing=0.01, width=0.2, depth=0.1, height=None, effects
     """A 2D water tank (walls on every face) of ``width`` x ``depth`` with spheres: the
     coupled scenes of the tests."""
     effects = effects or ["gravity", "sph", "artificial_viscosity", "wall_ghosts", "wall_repulsion", "mlj", "ghosts",
-                          "friction", "hertz", "damping", "walls"]
-    mats = materials or {"granite": dict(GRANITE, restitution=0.5)}
+                          "friction", "hertz", "damping", "tangential_friction", "rotation", "walls"]
+    mats = materials or {"granite": dict(GRANITE, restitution=0.5, friction=0.5)}
     raw = scene_dict(2, effects=effects, spheres=spheres, materials=mats,
                      domain={"lo": [0.0, 0.0], "hi": [width, height or 1.4 * depth], "walls": True},
                      fluid=[{"lo": [0.0, 0.0], "hi": [width, depth]}],

@@ -14,6 +14,8 @@ One coupled step (dt from the fluid's (P6) step and the DEM's contact step):
 The load at the midpoint makes the exchange second order, like the predictor-corrector
 itself (SPEC section 1: fluid-sediment forces are evaluated at both stages).
 
+The fluid step is (P6) capped by :meth:`CoupledStepper.mlj_step` (the MLJ stiffness).
+
 Modes (``coupling.mode``):
 
 - **synchronous** (the paper's): ``dt = min(dt_P6, dt_DEM)``, one DEM step per SPH step. With
@@ -68,6 +70,7 @@ class CoupledStepper:
         self.timers = {"sph": 0.0, "solid": 0.0, "dem": 0.0, "exchange": 0.0}
         self.fluid.solid = _TimedSolid(self.solid, self.timers)
         self.free = ~np.asarray(scene.spheres.fixed, dtype=bool)
+        self.dt_mlj = self.mlj_step(scene)
         self.steps = 0
         self.dem_steps = 0
         self.last_substeps = 1
@@ -76,7 +79,24 @@ class CoupledStepper:
     def time(self) -> float:
         return self.fluid.time
 
+    @staticmethod
+    def mlj_step(scene: Scene) -> float:
+        """**[choice]** A stiffness bound added to (P6): ``dt <= 2 beta_s sqrt(m / kappa)``,
+        kappa = 4 k delta_w0^3 / (delta_w0 + r_s)^4 the MLJ force's slope at the sphere
+        surface (per particle mass m). (P6) bounds the acceleration but not the stiffness: a
+        stiff calibration (y_eq -> 1, k ~ (1 - y_eq)^-4) otherwise makes the particles held at
+        the surface oscillate unstably (measured: buoyancy at s = 1 cm, y_eq = 0.84, mode B).
+        The leapfrog limit is 2 sqrt(m/kappa); with beta_s = 0.25 this keeps a factor 4."""
+        cp, fl = scene.coupling, scene.fluid
+        if not scene.plan.has("mlj") or fl is None:
+            return math.inf
+        r_s = np.asarray(scene.spheres.radius, dtype=float)
+        kappa = 4.0 * cp.k * cp.delta_w0 ** 3 / (cp.delta_w0 + r_s) ** 4
+        kmax = float(kappa.max())
+        return 2.0 * fl.beta_s * math.sqrt(float(fl.mass.min()) / kmax) if kmax > 0 else math.inf
+
     def _rule(self, dt_p6: float) -> float:
+        dt_p6 = min(dt_p6, self.dt_mlj)
         d = self.dem_dt
         if self.mode == "synchronous" or d >= dt_p6:
             return min(dt_p6, d)
@@ -91,23 +111,29 @@ class CoupledStepper:
         solid = self.solid
         solid.set_spheres(x, v, w, a)
 
+        half = [0.0]
+
         def at_half(dt: float) -> None:
             t = time.perf_counter()
             solid.set_spheres(x + 0.5 * dt * v, v + 0.5 * dt * a, w, a)
-            self.timers["exchange"] += time.perf_counter() - t
+            half[0] = time.perf_counter() - t
 
         t1 = time.perf_counter()
         solid_before = self.timers["solid"]
         dt = self.fluid.step(dt_limit=dt_limit, dt_rule=self._rule, at_half=at_half)
         t2 = time.perf_counter()
+        if not dt > 0.0:
+            self.fluid.check_finite()
+            raise FloatingPointError(f"the coupled step collapsed to dt = {dt} s at t = {self.fluid.time:g} s (the "
+                                     f"largest fluid acceleration is {self.fluid.last_a_max:.3g} m/s^2)")
         self.backend.set_external(solid.force, solid.torque)
         t3 = time.perf_counter()
         nsub = 1 if self.mode == "synchronous" else max(1, math.ceil(dt / self.dem_dt - 1e-9))
         self.backend.advance(dt, nsub)
         t4 = time.perf_counter()
         tm = self.timers
-        tm["exchange"] += (t1 - t0) + (t3 - t2)
-        tm["sph"] += (t2 - t1) - (tm["solid"] - solid_before)
+        tm["exchange"] += (t1 - t0) + (t3 - t2) + half[0]
+        tm["sph"] += (t2 - t1) - (tm["solid"] - solid_before) - half[0]
         tm["dem"] += t4 - t3
         self.steps += 1
         self.dem_steps += nsub

@@ -81,6 +81,20 @@ def measure(spacing: float, y_eq: float, mode: str = "A", t_end: float = 0.4, sc
                       particles=stepper.fluid.n, steps=stepper.steps, wall_seconds=wall)
 
 
+class _Found(Exception):
+    """An evaluation met the tolerance: stop the root finder."""
+
+
+class _NotBracketed(Exception):
+    """No sign change of the error in the y_eq range searched."""
+
+
+#: the stiffest calibration tried: k ~ (1 - y_eq)^-4 grows 40x from y_eq = 0 to 0.6 and 150x
+#: to 0.75; at s = 1 cm, ghosts B, y_eq = 0.84 threw the first-row particles off faster
+#: than c_s and the fluid blew up (the run stops with "the coupled step collapsed")
+Y_MAX = 0.8
+
+
 def calibrate(spacing: float, mode: str = "A", t_end: float = 0.5, tol: float = 0.02, log=print) -> dict:
     """Find y_eq with |error| / buoyancy below ``tol`` (or the Brent bracket below 0.01,
     at most 8 more runs); the evaluation nearest the exact buoyancy is the answer."""
@@ -98,34 +112,42 @@ def calibrate(spacing: float, mode: str = "A", t_end: float = 0.5, tol: float = 
         log(f"  s = {spacing:g} m, mode {mode}: y_eq = {y:+.4f} -> F_z = {ev.force_z:.4f} N/m "
             f"(buoyancy error {ev.force_z / exact - 1:+.2%}, {ev.wall_seconds:.1f} s)")
         known[y] = ev.force_z / exact - 1.0
+        if abs(known[y]) < tol:
+            raise _Found
         return known[y]
 
-    lo, hi = 0.0, 0.5
-    f_lo, f_hi = f(lo), f(hi)
-    for _ in range(4):  # widen until the sign changes (F_z grows with y_eq)
-        if f_lo < 0 < f_hi or f_lo > 0 > f_hi:
-            break
-        if f_lo > 0:
-            hi, f_hi = lo, f_lo
-            lo = lo - 1.0
-            f_lo = f(lo)
-        else:
-            lo, f_lo = hi, f_hi
-            hi = 0.5 * (hi + 0.95)
-            f_hi = f(hi)
-    else:
-        raise RuntimeError(f"no sign change of the buoyancy error for s = {spacing} in y_eq [{lo}, {hi}]")
-    best = min(evals, key=lambda e: abs(e.force_z / exact - 1))
-    if abs(best.force_z / exact - 1) > tol:
+    try:
+        lo, hi = 0.0, 0.5
+        f_lo, f_hi = f(lo), f(hi)
+        for _ in range(4):  # widen until the sign changes (F_z grows with y_eq)
+            if f_lo < 0 < f_hi or f_lo > 0 > f_hi:
+                break
+            if f_lo > 0:
+                hi, f_hi = lo, f_lo
+                lo = lo - 1.0
+                f_lo = f(lo)
+            elif hi < Y_MAX:
+                lo, f_lo = hi, f_hi
+                hi = min(hi + 0.15, Y_MAX)
+                f_hi = f(hi)
+            else:
+                break
+        if not (f_lo < 0 < f_hi or f_lo > 0 > f_hi):
+            raise _NotBracketed
         try:
             brentq(f, lo, hi, xtol=0.01, rtol=1e-6, maxiter=8)
-        except RuntimeError:  # not converged in maxiter: keep the best evaluation
-            pass
-        best = min(evals, key=lambda e: abs(e.force_z / exact - 1))
+        except (RuntimeError, ValueError):
+            pass  # not converged in maxiter, or a re-run end changed sign (the error is noisy): keep the best
+    except _Found:
+        pass
+    except _NotBracketed:
+        log(f"  s = {spacing:g} m, mode {mode}: no sign change up to y_eq = {Y_MAX}; the best run is reported")
+    best = min(evals, key=lambda e: abs(e.force_z / exact - 1))
     buoy_err = best.force_z / exact - 1.0
     sub_exact = (RHO_S - RHO_F) * G * math.pi * R_S ** 2
     h = 1.5 * spacing
     return {"spacing": spacing, "mode": mode, "h": h, "r_s_over_h": R_S / h, "y_eq": best.y_eq,
+            "within_tolerance": abs(buoy_err) < tol,
             "delta_weq": best.y_eq * h, "force_z": best.force_z, "buoyancy_error": buoy_err,
             "submerged_weight_error": (exact - best.force_z) / sub_exact, "particles": best.particles,
             "wall_seconds_per_run": best.wall_seconds, "runs": len(evals),

@@ -64,7 +64,7 @@ def correlation_velocity(r_s: float, rho_s: float, rho_f: float, g: float, nu: f
 
     def balance(w: float) -> float:
         return 0.5 * rho_f * drag_coefficient(w * D / nu, dim) * area * w * w - weight
-    w = brentq(balance, 1e-6, 100.0)
+    w = brentq(balance, 1e-12, 100.0, xtol=1e-15, rtol=1e-12)
     return w, w * D / nu
 
 

@@ -125,3 +125,18 @@ def test_fluid_inside_a_sphere_is_carved_out_at_the_start():
     assert d.min() >= R_S
     full = 40 * 20  # 0.2 x 0.1 m at 5 mm
     assert full - scene.fluid.count == pytest.approx(np.pi * R_S ** 2 / 0.005 ** 2, rel=0.15)
+
+
+def test_3d_settling_scene_runs_coarse():
+    """The 3D check scene (s = 1 cm, 12k particles) for 30 ms: finite, the sphere sinks,
+    the fluid stays in the tank, forces balance."""
+    from coupler.scene import load_scene
+    scene = load_scene("settling_3d", ["numerics.t_end=0.03", "output.enabled=false"])
+    backend = make_backend("native", scene)
+    st = CoupledStepper(scene, backend, choose_step(scene).dt)
+    st.advance_to(0.03)
+    s = backend.state()
+    assert -0.3 < s.velocity[0, 2] < -0.05  # free fall would give -0.29 m/s
+    x = st.fluid.x
+    assert np.all((x >= scene.lo - 1e-9) & (x <= scene.hi + 1e-9))
+    assert st.solid.counters()["ghost_pairs"] > 0
