@@ -140,3 +140,15 @@ def test_3d_settling_scene_runs_coarse():
     x = st.fluid.x
     assert np.all((x >= scene.lo - 1e-9) & (x <= scene.hi + 1e-9))
     assert st.solid.counters()["ghost_pairs"] > 0
+
+
+def test_who_sees_the_ghosts_decides_the_uncalibrated_buoyancy():
+    """The ghost choice tested on buoyancy (s = 5 mm, MLJ with y_eq = 0): with mode A (each
+    ghost seen by its parent only) the fluid leans on the sphere through MLJ alone and the
+    buoyancy is ~25 % low; with mode B (a mirror layer seen by every same-side neighbour)
+    it is within 5 % without calibration (measured -1.1 %)."""
+    exact = exact_buoyancy(2)
+    a = measure(0.005, 0.0, "A", t_end=0.4)
+    b = measure(0.005, 0.0, "B", t_end=0.4)
+    assert a.force_z < 0.85 * exact
+    assert b.force_z == pytest.approx(exact, rel=0.05)
