@@ -18,7 +18,7 @@ def _add_scene_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_validate(args) -> int:
-    from .scene import load_scene
+    from .scene import SceneError, load_scene
     scene = load_scene(args.scene, args.overrides)
     s = scene.spheres
     print(f"{scene.source}: OK — {scene.dimension}D, {s.count} spheres, {scene.walls.count} walls, "
@@ -30,7 +30,7 @@ def cmd_validate(args) -> int:
 
 def cmd_run(args) -> int:
     from .runner import liggghts_paths, run_scene
-    from .scene import load_scene
+    from .scene import SceneError, load_scene
     scene = load_scene(args.scene, args.overrides)
     backend = args.dem or scene.dem.backend
     if backend == "auto":
@@ -44,7 +44,6 @@ def cmd_run(args) -> int:
     if backend == "liggghts":
         from .dem.liggghts import deck
         from .dem.liggghts.supervise import needs_supervisor, run_supervised
-        from .scene import SceneError
         found = deck.problems(scene)
         if found:
             raise SceneError(found, source=f"{scene.source} (liggghts backend)")
@@ -53,7 +52,10 @@ def cmd_run(args) -> int:
             return run_supervised([sys.executable, "-m", "coupler.cli", *sys.argv[1:]] if args.argv is None
                                   else [sys.executable, "-m", "coupler.cli", *args.argv], log_path, deck_path)
     progress = False if args.no_progress else None
-    result = run_scene(scene, out_dir=args.out, backend_name=backend, progress=progress)
+    if args.resume is not None and backend == "liggghts":
+        raise SceneError([("--resume", "the liggghts backend keeps its contact history inside LIGGGHTS and is not "
+                                       "checkpointed; resume runs on --dem native")], source=scene.source)
+    result = run_scene(scene, out_dir=args.out, backend_name=backend, progress=progress, resume=args.resume)
     if result.rank != 0:
         return 0
     if not hasattr(result, "step"):  # a fluid run
@@ -138,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"DEM backend (default: the scene's; auto: liggghts if usable, else native; usable here: "
                         f"{', '.join(available_backends())})")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--resume", default=None, metavar="DIR",
+                   help="continue an interrupted run from the checkpoint in DIR (its output directory); "
+                        "the same scene and --set overrides are required")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check a scene and report every problem")
@@ -175,6 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from .dem import BackendUnavailable
     from .dem.timestep import UnresolvedContactError
+    from .checkpoint import CheckpointError
+    from .runner import Interrupted
     from .scene import SceneError
     args = build_parser().parse_args(argv)
     args.argv = argv
@@ -194,6 +201,14 @@ def main(argv: list[str] | None = None) -> int:
         print(SceneError([("(file)", f"not valid TOML: not UTF-8 text (byte 0x{byte} at offset {exc.start})")],
                          source=args.scene), file=sys.stderr)
         return 2
+    except CheckpointError as exc:
+        print(f"error: --resume: {exc}", file=sys.stderr)
+        return 2
+    except Interrupted as exc:
+        where = (f"; checkpoint {exc.checkpoint}: continue with --resume {exc.checkpoint.parent}"
+                 if exc.checkpoint is not None else " (no checkpoint: output.checkpoint_every = 0 or liggghts)")
+        print(f"interrupted at t = {exc.time:g} s{where}", file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -54,10 +54,12 @@ class _Series:
     per-frame numbers (T,)."""
 
     def __init__(self, group: h5py.Group, n: int, vectors: tuple[str, ...], scalars: tuple[str, ...],
-                 per_frame: tuple[str, ...] = (), extra: dict[str, int] | None = None):
+                 per_frame: tuple[str, ...] = (), extra: dict[str, int] | None = None, create: bool = True):
         self.g, self.n = group, n
         self.vectors, self.scalars, self.per_frame = vectors, scalars, per_frame
         self.extra = extra or {}
+        if not create:  # an existing file, reopened to continue (see RunWriter.reopen)
+            return
         rows = max(1, min(64, 2 ** 20 // max(1, n * 24)))
         group.create_dataset("time", shape=(0,), maxshape=(None,), dtype="f8")
         for name in vectors:
@@ -70,6 +72,12 @@ class _Series:
             group.create_dataset(name, shape=(0, n), maxshape=(None, n), dtype="f8", chunks=(rows, n) if n else None)
         for name in per_frame:
             group.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8")
+
+    def truncate(self, frames: int) -> None:
+        """Drop the frames after the first ``frames`` (written after the last checkpoint)."""
+        for name, ds in self.g.items():
+            if isinstance(ds, h5py.Dataset) and ds.maxshape and ds.maxshape[0] is None and ds.shape[0] > frames:
+                ds.resize((frames,) + ds.shape[1:])
 
     def append(self, t: float, values: dict) -> int:
         g, k = self.g, self.g["time"].shape[0]
@@ -94,6 +102,38 @@ class RunWriter:
     """Appends frames of spheres and/or fluid to one HDF5 file and keeps its XDMF current.
 
     spheres: the initial SphereState, or None; fluid_mass: (M,) masses, or None."""
+
+    @classmethod
+    def reopen(cls, path: str | Path, frames: int) -> "RunWriter":
+        """Continue an existing output file after its first ``frames`` frames (a resumed run:
+        later frames, written after the checkpoint, are dropped)."""
+        self = cls.__new__(cls)
+        self.path = Path(path)
+        self.xdmf_path = self.path.with_suffix(".xdmf")
+        self.file = h5py.File(self.path, "a")
+        self.sphere_series = self.contact_series = self.fluid_series = None
+        self.n_spheres = self.n_fluid = 0
+        f = self.file
+        if "spheres" in f:
+            g = f["spheres"]
+            self.n_spheres = int(g["id"].shape[0])
+            extra = {"orientation": 4} if "orientation" in g else {}
+            self.sphere_series = _Series(g, self.n_spheres, ("position", "velocity", "omega", "force"), (), (), extra,
+                                         create=False)
+            self.contact_series = _Series(f["contacts"], 0, (), (), _CONTACT_FIELDS, create=False)
+        if "fluid" in f:
+            g = f["fluid"]
+            self.n_fluid = int(g["mass"].shape[0])
+            self.fluid_series = _Series(g, self.n_fluid, ("position", "velocity"), ("density", "pressure"),
+                                        ("kinetic_energy", "dt"), create=False)
+        times = None
+        for series in (self.sphere_series, self.contact_series, self.fluid_series):
+            if series is not None:
+                series.truncate(frames)
+                times = series.g["time"][:]
+        self.times = [float(t) for t in times[:frames]] if times is not None else []
+        self._write_xdmf()
+        return self
 
     def __init__(self, path: str | Path, attrs: dict, scene_toml: str = "", spheres: SphereState | None = None,
                  fluid_mass: np.ndarray | None = None):

@@ -67,50 +67,161 @@ def _output_path(scene: Scene, out_dir) -> Path:
     return directory / f"{scene.output.name or scene.name}.h5"
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C (SIGINT) or SIGTERM stopped a run after its last frame; ``checkpoint`` is the
+    file it left (None without checkpoints)."""
+
+    def __init__(self, t: float, checkpoint: Path | None):
+        super().__init__(f"interrupted at t = {t:g} s")
+        self.time, self.checkpoint = t, checkpoint
+
+
+class _Checkpoints:
+    """Periodic checkpoints of a run's state (see :mod:`coupler.checkpoint`) and the
+    SIGINT/SIGTERM guard: a signal sets a flag, the frame loop then saves and stops."""
+
+    def __init__(self, scene: Scene, out_dir, parts: dict, rank: int = 0):
+        from .checkpoint import checkpoint_path
+        directory = Path(out_dir) if out_dir is not None else Path(scene.output.directory)
+        self.path = checkpoint_path(directory, scene.output.name or scene.name)
+        self.parts = parts  # group name -> object with checkpoint_state()/restore_state()
+        self.every = scene.output.checkpoint_every
+        self.enabled = self.every > 0 and rank == 0 and all(hasattr(p, "checkpoint_state") for p in parts.values())
+        self.toml = _toml_text(scene.raw)
+        self.stop = False
+        self._old = {}
+
+    def __enter__(self) -> "_Checkpoints":
+        import signal
+
+        def handler(signum, frame):
+            if self.stop:  # a second Ctrl-C: stop now
+                raise KeyboardInterrupt
+            self.stop = True
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, handler)
+            except ValueError:  # not the main thread: no guard
+                pass
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+    def save(self, frames: int, choice: StepChoice, force: bool = False) -> Path | None:
+        """Save after ``frames`` frames (every ``checkpoint_every``-th, or when forced)."""
+        if not self.enabled or (not force and frames % self.every):
+            return None
+        from .checkpoint import save
+        attrs = {"frames": frames, "scene_toml": self.toml, "dt": choice.dt, "t_contact": choice.t_contact,
+                 "v_close": choice.v_close, "steps_per_contact": choice.steps_per_contact, "source": choice.source}
+        save(self.path, {k: p.checkpoint_state() for k, p in self.parts.items()}, attrs)
+        return self.path
+
+    def resume(self, directory) -> tuple[int, StepChoice]:
+        """Restore every part from ``directory``'s checkpoint; returns (frames done, step choice)."""
+        from .checkpoint import CheckpointError, checkpoint_path, load
+        if not self.enabled:
+            raise CheckpointError("this run keeps no checkpoints (liggghts backend, or output.checkpoint_every = 0)")
+        groups, attrs = load(checkpoint_path(directory, self.path.name[:-len(".checkpoint.h5")]))
+        if attrs.get("scene_toml") != self.toml:
+            raise CheckpointError("the scene differs from the one the checkpoint was written by (file or --set "
+                                  "overrides changed): resume with the same scene and overrides")
+        for k, p in self.parts.items():
+            p.restore_state(groups[k])
+        choice = StepChoice(float(attrs["dt"]), float(attrs["t_contact"]), float(attrs["v_close"]),
+                            float(attrs["steps_per_contact"]), str(attrs["source"]))
+        return int(attrs["frames"]), choice
+
+
 def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str | None = None,
-              progress: bool | None = None, log=print, comm=None) -> RunResult:
+              progress: bool | None = None, log=print, comm=None, resume: str | Path | None = None) -> RunResult:
     """Run ``scene`` to its end time; returns a :class:`RunResult`.
 
     out_dir overrides ``output.directory``; backend_name overrides ``dem.backend``;
     progress: True/False forces the progress bar on/off, None shows it on a terminal only;
-    comm: mpi4py communicator for LIGGGHTS. Under MPI only rank 0 writes and prints."""
+    comm: mpi4py communicator for LIGGGHTS. Under MPI only rank 0 writes and prints.
+    resume: the output directory of an interrupted run, to continue from its checkpoint
+    (output is appended to its file). Ctrl-C or SIGTERM saves a checkpoint after the
+    current frame and raises :class:`Interrupted`."""
+    if resume is not None and out_dir is None:
+        out_dir = resume
     if scene.fluid is not None and scene.spheres.count:
-        return run_coupled(scene, out_dir, backend_name, progress, log, comm)
+        return run_coupled(scene, out_dir, backend_name, progress, log, comm, resume)
     if scene.fluid is not None:
-        return run_fluid(scene, out_dir, progress, log)
-    return run_dem(scene, out_dir, backend_name, progress, log, comm)
+        return run_fluid(scene, out_dir, progress, log, resume)
+    return run_dem(scene, out_dir, backend_name, progress, log, comm, resume)
 
 
-def run_fluid(scene: Scene, out_dir, progress, log) -> "FluidRunResult":
+def _frames(scene: Scene, ck: _Checkpoints, done: int, choice: StepChoice, advance, write, recheck, progress,
+            rank: int = 0) -> StepChoice:
+    """The frame loop shared by every run: advance to each output time, write the frame,
+    re-check the step, checkpoint; on Ctrl-C/SIGTERM save and raise :class:`Interrupted`.
+    ``advance(k)`` reaches frame k + 1's time; ``recheck(choice)`` returns the new choice."""
+    t_end = scene.numerics.t_end
+    interval = scene.output_interval
+    frames = max(1, math.ceil(t_end / interval - 1e-9))
+    bar = tqdm(total=frames, initial=done, unit="frame", leave=False, desc=scene.name,
+               disable=(rank != 0 or (None if progress is None else not progress)))
+    try:
+        with ck:
+            for k in range(done, frames):
+                t = advance(k)
+                write()
+                choice = recheck(choice)
+                ck.save(k + 1, choice)
+                bar.update(1)
+                if ck.stop:
+                    raise Interrupted(t, ck.save(k + 1, choice, force=True))
+    finally:
+        bar.close()
+    return choice
+
+
+def _writer(scene: Scene, out_dir, attrs: dict, resume, done: int, spheres=None, fluid_mass=None):
+    """A new output file, or the interrupted run's reopened after its ``done`` frames."""
+    path = _output_path(scene, out_dir)
+    if resume is not None:
+        if not path.is_file():
+            from .checkpoint import CheckpointError
+            raise CheckpointError(f"no output file {path} to continue")
+        return RunWriter.reopen(path, done + 1), path
+    return RunWriter(path, attrs, _toml_text(scene.raw), spheres=spheres, fluid_mass=fluid_mass), path
+
+
+def run_fluid(scene: Scene, out_dir, progress, log, resume=None) -> "FluidRunResult":
     """Run an SPH-only scene (see :class:`sph.solver.FluidSolver`)."""
     from sph.solver import FluidSolver
     solver = FluidSolver(scene)
-    writer = None
-    path = None
+    ck = _Checkpoints(scene, out_dir, {"fluid": solver})
+    choice = StepChoice(0.0, math.inf, 0.0, math.inf, "sph")
+    done = ck.resume(resume)[0] if resume is not None else 0
+    writer = path = None
 
     def fields():
         return {"position": solver.x, "velocity": solver.v, "density": solver.rho, "pressure": solver.pressure(),
                 "kinetic_energy": solver.kinetic_energy(), "dt": solver.last_dt}
     if scene.output.enabled:
-        path = _output_path(scene, out_dir)
         attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": "sph", "source": scene.source,
                  "effects": ",".join(scene.plan.effects), "h": scene.fluid.h, "c_s": scene.fluid.c_s}
-        writer = RunWriter(path, attrs, _toml_text(scene.raw), fluid_mass=solver.m)
-        writer.write(0.0, fluid=fields())
-    t_end = scene.numerics.t_end
-    interval = scene.output_interval
-    frames = max(1, math.ceil(t_end / interval - 1e-9))
+        writer, path = _writer(scene, out_dir, attrs, resume, done, fluid_mass=solver.m)
+        if resume is None:
+            writer.write(0.0, fluid=fields())
+    interval, t_end = scene.output_interval, scene.numerics.t_end
     start = time.perf_counter()
-    bar = tqdm(total=frames, unit="frame", disable=(None if progress is None else not progress), desc=scene.name,
-               leave=False)
+
+    def advance(k):
+        solver.advance_to(min(t_end, (k + 1) * interval))
+        return solver.time
+
+    def write():
+        if writer is not None:
+            writer.write(solver.time, fluid=fields())
     try:
-        for k in range(frames):
-            solver.advance_to(min(t_end, (k + 1) * interval))
-            if writer is not None:
-                writer.write(solver.time, fluid=fields())
-            bar.update(1)
+        _frames(scene, ck, done, choice, advance, write, lambda c: c, progress)
     finally:
-        bar.close()
         if writer is not None:
             writer.close()
     return FluidRunResult(output=path, steps=solver.steps, wall_seconds=time.perf_counter() - start,
@@ -131,8 +242,8 @@ class FluidRunResult:
     rank: int = 0
 
 
-def run_dem(scene: Scene, out_dir, backend_name, progress, log, comm) -> RunResult:
-    """Run a DEM-only scene on a backend."""
+def _start_backend(scene: Scene, out_dir, backend_name, log, comm):
+    """The DEM backend and step choice of a run; log is silenced on ranks other than 0."""
     name = backend_name or scene.dem.backend
     choice = choose_step(scene)
     log_path, deck_path = liggghts_paths(scene, out_dir)
@@ -143,117 +254,123 @@ def run_dem(scene: Scene, out_dir, backend_name, progress, log, comm) -> RunResu
     if rank != 0:
         def log(*_a, **_k):
             return None
+    return name, choice, backend, rank, log
+
+
+def _rechecker(scene: Scene, backend: DEMBackend, messages: list, log, on_new=None):
+    """Re-check the step against the closing speeds met since the last frame."""
+    def recheck(choice: StepChoice) -> StepChoice:
+        new = check_observed(choice, backend.contact_stats().max_closing_speed, scene)
+        if new is not choice:
+            if new.message:
+                messages.append(new.message)
+                log(new.message)
+            if on_new is not None:
+                on_new(new)
+        backend.reset_extremes()
+        return new
+    return recheck
+
+
+def run_dem(scene: Scene, out_dir, backend_name, progress, log, comm, resume=None) -> RunResult:
+    """Run a DEM-only scene on a backend."""
+    name, choice, backend, rank, log = _start_backend(scene, out_dir, backend_name, log, comm)
+    ck = _Checkpoints(scene, out_dir, {"dem": backend}, rank)
+    done = 0
+    if resume is not None:
+        done, choice = ck.resume(resume)
     messages = [choice.message] if choice.message else []
     for m in messages:
         log(m)
-    writer = None
-    path = None
+    steps = [0]
+    writer = path = None
     # state() and contact_stats() gather over all ranks (collective): every rank calls them
     st = backend.state()
     stats = backend.contact_stats()
     if scene.output.enabled and rank == 0:
-        path = _output_path(scene, out_dir)
         attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": name, "dt": choice.dt,
                  "source": scene.source, "effects": ",".join(scene.plan.effects)}
-        writer = RunWriter(path, attrs, _toml_text(scene.raw), spheres=st)
-        writer.write(st.time, spheres=st, stats=stats)
-    t_end = scene.numerics.t_end
-    interval = scene.output_interval
-    frames = max(1, math.ceil(t_end / interval - 1e-9))
-    steps = 0
+        writer, path = _writer(scene, out_dir, attrs, resume, done, spheres=st)
+        if resume is None:
+            writer.write(st.time, spheres=st, stats=stats)
+    interval, t_end = scene.output_interval, scene.numerics.t_end
+    current = [choice]
     start = time.perf_counter()
-    bar = tqdm(total=frames, unit="frame", disable=(rank != 0 or (None if progress is None else not progress)),
-               desc=scene.name, leave=False)
-    try:
-        for k in range(frames):
-            span = min(interval, t_end - backend.time)
-            if span <= 0:
-                break
-            nsub = max(1, math.ceil(span / choice.dt - 1e-9))
+
+    def advance(k):
+        span = min(interval, t_end - backend.time)
+        if span > 0:
+            nsub = max(1, math.ceil(span / current[0].dt - 1e-9))
             backend.advance(span, nsub)
-            steps += nsub
-            stats = backend.contact_stats()
-            st = backend.state()
-            if writer is not None:
-                writer.write(st.time, spheres=st, stats=stats)
-            new = check_observed(choice, stats.max_closing_speed, scene)
-            if new is not choice:
-                if new.message:
-                    messages.append(new.message)
-                    log(new.message)
-                choice = new
-            backend.reset_extremes()
-            bar.update(1)
+            steps[0] += nsub
+        return backend.time
+
+    def write():
+        stats = backend.contact_stats()
+        st = backend.state()
+        if writer is not None:
+            writer.write(st.time, spheres=st, stats=stats)
+    recheck = _rechecker(scene, backend, messages, log, on_new=lambda c: current.__setitem__(0, c))
+    try:
+        choice = _frames(scene, ck, done, choice, advance, write, recheck, progress, rank)
     finally:
-        bar.close()
         if writer is not None:
             writer.close()
     wall = time.perf_counter() - start
     final = backend.state()
     backend.close()
-    return RunResult(output=path, steps=steps, step=choice, wall_seconds=wall, final=final,
+    return RunResult(output=path, steps=steps[0], step=choice, wall_seconds=wall, final=final,
                      messages=tuple(messages), rank=rank)
 
 
-def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm) -> RunResult:
+def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume=None) -> RunResult:
     """Run a scene with fluid and spheres (see :mod:`coupler.coupling.stepper`). Under MPI
     the DEM is decomposed by LIGGGHTS; every rank steps the whole fluid (issue 6 will split
     it) and rank 0 writes."""
     from .coupling.stepper import CoupledStepper
-    name = backend_name or scene.dem.backend
-    choice = choose_step(scene)
-    log_path, deck_path = liggghts_paths(scene, out_dir)
-    if name == "liggghts":
-        log_path.parent.mkdir(parents=True, exist_ok=True)
-    backend: DEMBackend = make_backend(name, scene, dt=choice.dt, log_path=log_path, deck_path=deck_path, comm=comm)
-    rank = getattr(backend, "rank", 0)
-    if rank != 0:
-        def log(*_a, **_k):
-            return None
+    name, choice, backend, rank, log = _start_backend(scene, out_dir, backend_name, log, comm)
+    stepper = CoupledStepper(scene, backend, choice.dt)
+    ck = _Checkpoints(scene, out_dir, {"dem": backend, "fluid": stepper.fluid, "stepper": stepper}, rank)
+    done = 0
+    if resume is not None:
+        done, choice = ck.resume(resume)
     messages = [choice.message] if choice.message else []
     for m in messages:
         log(m)
-    stepper = CoupledStepper(scene, backend, choice.dt)
     fl = stepper.fluid
 
     def fluid_fields():
         return {"position": fl.x, "velocity": fl.v, "density": fl.rho, "pressure": fl.pressure(),
                 "kinetic_energy": fl.kinetic_energy(), "dt": fl.last_dt}
-    writer = None
-    path = None
+    writer = path = None
     st = backend.state()
     stats = backend.contact_stats()
     if scene.output.enabled and rank == 0:
-        path = _output_path(scene, out_dir)
         attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": name, "dt": choice.dt,
                  "source": scene.source, "effects": ",".join(scene.plan.effects), "h": scene.fluid.h,
                  "c_s": scene.fluid.c_s, "coupling_mode": scene.coupling.mode}
-        writer = RunWriter(path, attrs, _toml_text(scene.raw), spheres=st, fluid_mass=fl.m)
-        writer.write(0.0, spheres=st, stats=stats, fluid=fluid_fields())
-    t_end = scene.numerics.t_end
-    interval = scene.output_interval
-    frames = max(1, math.ceil(t_end / interval - 1e-9))
+        writer, path = _writer(scene, out_dir, attrs, resume, done, spheres=st, fluid_mass=fl.m)
+        if resume is None:
+            writer.write(0.0, spheres=st, stats=stats, fluid=fluid_fields())
+    interval, t_end = scene.output_interval, scene.numerics.t_end
     start = time.perf_counter()
-    bar = tqdm(total=frames, unit="frame", disable=(rank != 0 or (None if progress is None else not progress)),
-               desc=scene.name, leave=False)
+
+    def advance(k):
+        stepper.advance_to(min(t_end, (k + 1) * interval))
+        return stepper.time
+
+    def write():
+        stats = backend.contact_stats()
+        st = backend.state()
+        if writer is not None:
+            writer.write(st.time, spheres=st, stats=stats, fluid=fluid_fields())
+
+    def on_new(c):
+        stepper.dem_dt = c.dt
     try:
-        for k in range(frames):
-            stepper.advance_to(min(t_end, (k + 1) * interval))
-            stats = backend.contact_stats()
-            st = backend.state()
-            if writer is not None:
-                writer.write(st.time, spheres=st, stats=stats, fluid=fluid_fields())
-            new = check_observed(choice, stats.max_closing_speed, scene)
-            if new is not choice:
-                if new.message:
-                    messages.append(new.message)
-                    log(new.message)
-                choice = new
-                stepper.dem_dt = choice.dt
-            backend.reset_extremes()
-            bar.update(1)
+        choice = _frames(scene, ck, done, choice, advance, write, _rechecker(scene, backend, messages, log, on_new),
+                         progress, rank)
     finally:
-        bar.close()
         if writer is not None:
             writer.close()
     wall = time.perf_counter() - start

@@ -197,6 +197,23 @@ class FluidSolver:
                                      | ~np.isfinite(self.rho))[0])
             raise FloatingPointError(f"fluid particle {bad} became non-finite by t = {self.time:g} s")
 
+    # ---------------------------------------------------------------- checkpoints
+    def checkpoint_state(self) -> dict:
+        """The state the next step reads (for :mod:`coupler.checkpoint`)."""
+        return {"x": self.x, "v": self.v, "rho": self.rho, "time": self.time, "steps": self.steps,
+                "last_dt": self.last_dt, "last_p6": self.last_p6, "last_a_max": self.last_a_max}
+
+    def restore_state(self, d: dict) -> None:
+        """Continue from :meth:`checkpoint_state`'s arrays (bitwise)."""
+        if d["x"].shape != self.x.shape:
+            from coupler.checkpoint import CheckpointError
+            raise CheckpointError(f"the checkpoint has {d['x'].shape[0]} fluid particles, the scene {self.n}")
+        self.x = np.ascontiguousarray(d["x"], dtype=float)
+        self.v = np.ascontiguousarray(d["v"], dtype=float)
+        self.rho = np.ascontiguousarray(d["rho"], dtype=float)
+        self.time, self.steps = float(d["time"]), int(d["steps"])
+        self.last_dt, self.last_p6, self.last_a_max = float(d["last_dt"]), float(d["last_p6"]), float(d["last_a_max"])
+
     # ---------------------------------------------------------------- diagnostics
     def pressure(self) -> np.ndarray:
         """Tait pressure (Pa) of the current density."""

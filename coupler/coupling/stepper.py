@@ -149,6 +149,17 @@ class CoupledStepper:
         self.fluid.check_finite()
         return k
 
+    def checkpoint_state(self) -> dict:
+        """The stepper's own counters (the fluid and DEM states are saved by their owners)."""
+        return {"steps": self.steps, "dem_steps": self.dem_steps, "dem_dt": self.dem_dt,
+                "last_substeps": self.last_substeps, "solid_counts": self.solid.counts, "solid_calls": self.solid.calls}
+
+    def restore_state(self, d: dict) -> None:
+        self.steps, self.dem_steps = int(d["steps"]), int(d["dem_steps"])
+        self.dem_dt, self.last_substeps = float(d["dem_dt"]), int(d["last_substeps"])
+        self.solid.counts[...] = d["solid_counts"]
+        self.solid.calls = int(d["solid_calls"])
+
     def fluid_load(self) -> tuple[np.ndarray, np.ndarray]:
         """Force (N) and torque (N m) of the fluid on each sphere at the last evaluation
         (per metre of depth in 2D)."""

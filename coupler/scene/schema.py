@@ -270,11 +270,15 @@ class NumericsSpec:
 
 @dataclass(config=_CONFIG)
 class OutputSpec:
-    """Where results go: ``<directory>/<name>.h5`` and ``.xdmf`` (name defaults to the scene's)."""
+    """Where results go: ``<directory>/<name>.h5`` and ``.xdmf`` (name defaults to the scene's).
+
+    checkpoint_every: write ``<name>.checkpoint.h5`` after every n-th frame (0: never;
+    native backend only), for ``coupler run --resume``."""
 
     directory: Str = "out"
     name: Optional[Str] = None
     enabled: Bool = True
+    checkpoint_every: Annotated[int, Strict(), Field(ge=0)] = 1
 
 
 @dataclass(config=_CONFIG)

@@ -108,6 +108,31 @@ class NativeDEM(DEMBackend):
             raise FloatingPointError(f"sphere id {bad + 1} has a non-finite position or velocity by t = "
                                      f"{self._time:g} s (the step is too large for the contacts, or a force blew up)")
 
+    _STATE = ("x", "v", "w", "q", "fc", "tc", "f_ext", "t_ext", "x_ref", "stats_i", "stats_f")
+
+    def checkpoint_state(self) -> dict:
+        """Every array the next step reads (for :mod:`coupler.checkpoint`)."""
+        out = {k: getattr(self, k) for k in self._STATE}
+        for t, (j, xi) in enumerate(self.hist):
+            out[f"hist{t}_j"], out[f"hist{t}_xi"] = j, xi
+        for t, wh in enumerate(self.whist):
+            out[f"whist{t}"] = wh
+        out["nbr_start"], out["nbr_idx"] = self.nbr_start, self.nbr_idx
+        out["time"] = self._time
+        return out
+
+    def restore_state(self, d: dict) -> None:
+        """Continue from :meth:`checkpoint_state`'s arrays (bitwise)."""
+        from ...checkpoint import restore_arrays
+        restore_arrays(self, d, self._STATE)
+        for t, (j, xi) in enumerate(self.hist):
+            j[...], xi[...] = d[f"hist{t}_j"], d[f"hist{t}_xi"]
+        for t, wh in enumerate(self.whist):
+            wh[...] = d[f"whist{t}"]
+        self.nbr_start = np.ascontiguousarray(d["nbr_start"], dtype=np.int64)
+        self.nbr_idx = np.ascontiguousarray(d["nbr_idx"], dtype=np.int64)
+        self._time = float(d["time"])
+
     def total_force(self) -> np.ndarray:
         """Contact + external + gravity force (N) at the last evaluation, (N, 3)."""
         if not hasattr(self, "_weight"):

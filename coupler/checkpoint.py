@@ -1,0 +1,78 @@
+"""Checkpoints: the whole state of a run in one HDF5 file, written atomically.
+
+``<out>/<name>.checkpoint.h5`` holds, after every ``output.checkpoint_every``-th frame:
+
+- ``/dem/*``: the native DEM's arrays (positions, velocities, spins, orientations, the
+  forces of the last evaluation that the next half kick uses, external load, the contact
+  history tables, the neighbour list and its reference positions, statistics, time);
+- ``/fluid/*``: positions, velocities, densities, time, step count, last step sizes;
+- ``/stepper/*``: the coupled stepper's counters and DEM step;
+- attributes: the frame count written, the step choice (dt, t_contact, v_close), the
+  scene as run (TOML text, which ``--resume`` must match).
+
+There is no random state to keep: packs are drawn from their seed when the scene is
+built. A checkpoint is written to ``<file>.tmp``, flushed and fsynced, then renamed over
+the previous one (``os.replace`` is atomic on POSIX), so a crash or SIGKILL at any moment
+leaves the last complete checkpoint readable. On the native backend a resumed run is
+bitwise identical to an uninterrupted one (same thread count: the SPH pair sums add per-
+thread buffers in a fixed order); the liggghts backend is not checkpointed (its contact
+history lives inside LIGGGHTS).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that cannot be used (missing, unreadable, or of another scene)."""
+
+
+def checkpoint_path(directory: str | Path, stem: str) -> Path:
+    return Path(directory) / f"{stem}.checkpoint.h5"
+
+
+def save(path: Path, groups: dict[str, dict], attrs: dict) -> None:
+    """Write {group: {name: array or scalar}} and file attributes atomically to ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with h5py.File(tmp, "w") as f:
+        for k, v in attrs.items():
+            f.attrs[k] = v
+        for gname, items in groups.items():
+            g = f.create_group(gname)
+            for name, value in items.items():
+                g[name] = value
+        f.flush()
+        os.fsync(f.id.get_vfd_handle())
+    os.replace(tmp, path)
+
+
+def load(path: Path) -> tuple[dict[str, dict], dict]:
+    """Read a checkpoint: ({group: {name: array}}, attributes)."""
+    if not path.is_file():
+        raise CheckpointError(f"no checkpoint {path} (runs write one after every frame; see output.checkpoint_every)")
+    try:
+        with h5py.File(path, "r") as f:
+            attrs = dict(f.attrs)
+            groups = {g: {n: (ds[()] if ds.shape == () else ds[...]) for n, ds in f[g].items()} for g in f}
+    except OSError as exc:
+        raise CheckpointError(f"cannot read checkpoint {path}: {exc}") from None
+    return groups, attrs
+
+
+def restore_arrays(target, items: dict, names: tuple[str, ...]) -> None:
+    """Copy saved arrays into ``target``'s attributes in place (same shape and dtype),
+    or set scalars."""
+    for name in names:
+        value = items[name]
+        current = getattr(target, name)
+        if isinstance(current, np.ndarray):
+            if current.shape != np.shape(value):
+                raise CheckpointError(f"checkpoint array {name} has shape {np.shape(value)}, the run {current.shape}")
+            current[...] = value
+        else:
+            setattr(target, name, type(current)(value))
