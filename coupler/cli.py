@@ -1,6 +1,7 @@
 """The ``coupler`` command: run, validate, scenes, study, bench.
 
-A bad scene prints every problem with its key path and exits with status 2; no traceback.
+A bad scene prints every problem with its key path and exits with status 2; a run stopped by
+a stability guard exits with 3, an interrupted one with 130; no traceback.
 """
 from __future__ import annotations
 
@@ -201,6 +202,9 @@ def main(argv: list[str] | None = None) -> int:
         print(SceneError([("(file)", f"not valid TOML: not UTF-8 text (byte 0x{byte} at offset {exc.start})")],
                          source=args.scene), file=sys.stderr)
         return 2
+    except FloatingPointError as exc:  # a stability guard (RunStopped) or a non-finite state
+        print(f"error: the run was stopped: {exc}", file=sys.stderr)
+        return 3
     except CheckpointError as exc:
         print(f"error: --resume: {exc}", file=sys.stderr)
         return 2

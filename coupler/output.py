@@ -23,6 +23,7 @@ Layout of ``<name>.h5`` (every time series grows by one frame a write; SI units)
     /contacts/max_closing_speed (T,)  m/s, since the previous frame
     /contacts/elastic_energy (T,)     J
     /contacts/kinetic_energy (T,)     J
+    /contacts/outside       (T,)      spheres outside the domain box at the frame
     /fluid/mass             (M,)      kg (kg/m in 2D)
     /fluid/time             (T,)      s
     /fluid/position         (T, M, 3) m
@@ -31,6 +32,7 @@ Layout of ``<name>.h5`` (every time series grows by one frame a write; SI units)
     /fluid/pressure         (T, M)    Pa
     /fluid/kinetic_energy   (T,)      J (J/m in 2D)
     /fluid/dt               (T,)      s, the last step before the frame
+    /fluid/outside          (T,)      fluid particles outside the domain box at the frame
 
 The XDMF file is derived from that layout (per frame, a spatial collection of one
 Polyvertex grid per group, its arrays hyperslabs of the HDF5 datasets), rewritten after
@@ -46,7 +48,9 @@ import numpy as np
 
 from .dem.backend import ContactStats, SphereState
 
-_CONTACT_FIELDS = ("n_pairs", "n_walls", "max_overlap", "max_closing_speed", "elastic_energy", "kinetic_energy")
+_CONTACT_FIELDS = ("n_pairs", "n_walls", "max_overlap", "max_closing_speed", "elastic_energy", "kinetic_energy",
+                   "outside")
+_FLUID_FRAME = ("kinetic_energy", "dt", "outside")
 
 
 class _Series:
@@ -125,7 +129,7 @@ class RunWriter:
             g = f["fluid"]
             self.n_fluid = int(g["mass"].shape[0])
             self.fluid_series = _Series(g, self.n_fluid, ("position", "velocity"), ("density", "pressure"),
-                                        ("kinetic_energy", "dt"), create=False)
+                                        _FLUID_FRAME, create=False)
         times = None
         for series in (self.sphere_series, self.contact_series, self.fluid_series):
             if series is not None:
@@ -163,13 +167,14 @@ class RunWriter:
             g["mass"] = fluid_mass
             self.n_fluid = len(fluid_mass)
             self.fluid_series = _Series(g, self.n_fluid, ("position", "velocity"), ("density", "pressure"),
-                                        ("kinetic_energy", "dt"))
+                                        _FLUID_FRAME)
         self.times: list[float] = []
 
     def write(self, t: float, spheres: SphereState | None = None, stats: ContactStats | None = None,
-              fluid: dict | None = None) -> None:
-        """Append one frame (spheres with their contact stats, and/or the fluid's fields:
-        position, velocity, density, pressure, kinetic_energy, dt) and flush."""
+              fluid: dict | None = None, spheres_outside: int = 0) -> None:
+        """Append one frame (spheres with their contact stats and the number outside the
+        domain, and/or the fluid's fields: position, velocity, density, pressure,
+        kinetic_energy, dt, outside) and flush."""
         if self.sphere_series is not None and spheres is not None:
             values = {"position": spheres.position, "velocity": spheres.velocity, "omega": spheres.omega,
                       "force": spheres.force}
@@ -180,7 +185,8 @@ class RunWriter:
                                            "max_overlap": stats.max_overlap_ratio,
                                            "max_closing_speed": stats.max_closing_speed,
                                            "elastic_energy": stats.elastic_energy,
-                                           "kinetic_energy": spheres.kinetic_energy()})
+                                           "kinetic_energy": spheres.kinetic_energy(),
+                                           "outside": spheres_outside})
         if self.fluid_series is not None and fluid is not None:
             self.fluid_series.append(t, fluid)
         self.times.append(t)

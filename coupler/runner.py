@@ -12,6 +12,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from .dem import make_backend
@@ -155,16 +156,40 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
     return run_dem(scene, out_dir, backend_name, progress, log, comm, resume)
 
 
+class RunStopped(FloatingPointError):
+    """A stability guard stopped the run (a non-finite or runaway particle); the message
+    says which, where and why, and where the last good state is."""
+
+
+def outside_counts(scene: Scene, fluid_x=None, sphere_x=None) -> dict[str, int]:
+    """Fluid particles and spheres whose centre lies outside the domain box."""
+    d = scene.dimension
+    lo, hi = scene.lo[:d], scene.hi[:d]
+    out = {}
+    if fluid_x is not None:
+        from sph.kernels import count_outside
+        out["fluid particles"] = int(count_outside(fluid_x, fluid_x.shape[0], scene.lo, scene.hi, d))
+    if sphere_x is not None:
+        x = sphere_x[:, :d]
+        out["spheres"] = int(np.count_nonzero(np.any((x < lo) | (x > hi), axis=1)))
+    return out
+
+
 def _frames(scene: Scene, ck: _Checkpoints, done: int, choice: StepChoice, advance, write, recheck, progress,
-            rank: int = 0) -> StepChoice:
+            rank: int = 0, watch=None, log=print) -> StepChoice:
     """The frame loop shared by every run: advance to each output time, write the frame,
     re-check the step, checkpoint; on Ctrl-C/SIGTERM save and raise :class:`Interrupted`.
-    ``advance(k)`` reaches frame k + 1's time; ``recheck(choice)`` returns the new choice."""
+    ``advance(k)`` reaches frame k + 1's time; ``recheck(choice)`` returns the new choice;
+    ``watch()`` counts what has left the domain (reported when it grows, never dropped).
+    A stability guard's error (the state before the failed step kept) is saved as the last
+    good state and re-raised as :class:`RunStopped`."""
     t_end = scene.numerics.t_end
     interval = scene.output_interval
     frames = max(1, math.ceil(t_end / interval - 1e-9))
     bar = tqdm(total=frames, initial=done, unit="frame", leave=False, desc=scene.name,
                disable=(rank != 0 or (None if progress is None else not progress)))
+    seen: dict[str, int] = {}
+    k = done
     try:
         with ck:
             for k in range(done, frames):
@@ -173,8 +198,22 @@ def _frames(scene: Scene, ck: _Checkpoints, done: int, choice: StepChoice, advan
                 choice = recheck(choice)
                 ck.save(k + 1, choice)
                 bar.update(1)
+                for what, count in (watch() if watch is not None else {}).items():
+                    if count > seen.get(what, 0):
+                        log(f"t = {t:g} s: {count} {what} outside the domain (kept in the run and counted in "
+                            f"the output's 'outside' series)")
+                    seen[what] = count
                 if ck.stop:
                     raise Interrupted(t, ck.save(k + 1, choice, force=True))
+    except FloatingPointError as exc:
+        from sph.solver import RunawayError
+        if isinstance(exc, RunawayError) and ck.enabled:
+            where = f"last good state saved in {ck.save(k, choice, force=True)}"
+        elif ck.enabled and ck.path.is_file():
+            where = f"last good state: {ck.path} (frame {k})"
+        else:
+            where = "no checkpoint kept"
+        raise RunStopped(f"{exc} [{where}]") from None
     finally:
         bar.close()
     return choice
@@ -202,7 +241,8 @@ def run_fluid(scene: Scene, out_dir, progress, log, resume=None) -> "FluidRunRes
 
     def fields():
         return {"position": solver.x, "velocity": solver.v, "density": solver.rho, "pressure": solver.pressure(),
-                "kinetic_energy": solver.kinetic_energy(), "dt": solver.last_dt}
+                "kinetic_energy": solver.kinetic_energy(), "dt": solver.last_dt,
+                "outside": outside_counts(scene, fluid_x=solver.x)["fluid particles"]}
     if scene.output.enabled:
         attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": "sph", "source": scene.source,
                  "effects": ",".join(scene.plan.effects), "h": scene.fluid.h, "c_s": scene.fluid.c_s}
@@ -220,7 +260,8 @@ def run_fluid(scene: Scene, out_dir, progress, log, resume=None) -> "FluidRunRes
         if writer is not None:
             writer.write(solver.time, fluid=fields())
     try:
-        _frames(scene, ck, done, choice, advance, write, lambda c: c, progress)
+        _frames(scene, ck, done, choice, advance, write, lambda c: c, progress,
+                watch=lambda: outside_counts(scene, fluid_x=solver.x), log=log)
     finally:
         if writer is not None:
             writer.close()
@@ -309,10 +350,12 @@ def run_dem(scene: Scene, out_dir, backend_name, progress, log, comm, resume=Non
         stats = backend.contact_stats()
         st = backend.state()
         if writer is not None:
-            writer.write(st.time, spheres=st, stats=stats)
+            writer.write(st.time, spheres=st, stats=stats,
+                         spheres_outside=outside_counts(scene, sphere_x=st.position)["spheres"])
     recheck = _rechecker(scene, backend, messages, log, on_new=lambda c: current.__setitem__(0, c))
     try:
-        choice = _frames(scene, ck, done, choice, advance, write, recheck, progress, rank)
+        choice = _frames(scene, ck, done, choice, advance, write, recheck, progress, rank,
+                         watch=lambda: outside_counts(scene, sphere_x=backend.state().position), log=log)
     finally:
         if writer is not None:
             writer.close()
@@ -341,7 +384,8 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
 
     def fluid_fields():
         return {"position": fl.x, "velocity": fl.v, "density": fl.rho, "pressure": fl.pressure(),
-                "kinetic_energy": fl.kinetic_energy(), "dt": fl.last_dt}
+                "kinetic_energy": fl.kinetic_energy(), "dt": fl.last_dt,
+                "outside": outside_counts(scene, fluid_x=fl.x)["fluid particles"]}
     writer = path = None
     st = backend.state()
     stats = backend.contact_stats()
@@ -363,13 +407,15 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
         stats = backend.contact_stats()
         st = backend.state()
         if writer is not None:
-            writer.write(st.time, spheres=st, stats=stats, fluid=fluid_fields())
+            writer.write(st.time, spheres=st, stats=stats, fluid=fluid_fields(),
+                         spheres_outside=outside_counts(scene, sphere_x=st.position)["spheres"])
 
     def on_new(c):
         stepper.dem_dt = c.dt
     try:
         choice = _frames(scene, ck, done, choice, advance, write, _rechecker(scene, backend, messages, log, on_new),
-                         progress, rank)
+                         progress, rank, watch=lambda: outside_counts(scene, fl.x, backend.state().position),
+                         log=log)
     finally:
         if writer is not None:
             writer.close()

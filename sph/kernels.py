@@ -360,3 +360,27 @@ def leapfrog_update(x0, v0, r0, vel, acc, drho, dt, x, v, r, planar):
             x[i, 2] = 0.0
             v[i, 2] = 0.0
         r[i] = r0[i] + dt * drho[i]
+
+
+@jit
+def first_runaway(x, v, rho, n, vmax):
+    """Index of the first of n particles with a non-finite state or |v| > vmax; -1 if none."""
+    v2 = vmax * vmax
+    for i in range(n):
+        s = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+        if not (s <= v2) or not math.isfinite(rho[i]) or not (math.isfinite(x[i, 0]) and math.isfinite(x[i, 1])
+                                                            and math.isfinite(x[i, 2])):
+            return i
+    return -1
+
+
+@jit
+def count_outside(x, n, lo, hi, dim):
+    """How many of the first n positions lie outside the box [lo, hi] (first dim axes)."""
+    out = 0
+    for i in range(n):
+        for k in range(dim):
+            if not (lo[k] <= x[i, k] <= hi[k]):
+                out += 1
+                break
+    return out

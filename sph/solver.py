@@ -25,6 +25,17 @@ from . import kernels as K
 from .kernel import EXP_TABLE, kernel_constants
 
 
+#: **[choice]** a fluid particle faster than this many sound speeds has run away (weakly
+#: compressible SPH assumes Mach <= 0.1; a free ballistic splash stays far below 3 c_s)
+RUNAWAY_MACH = 3.0
+
+
+class RunawayError(FloatingPointError):
+    """A fluid particle turned non-finite or faster than RUNAWAY_MACH c_s; the solver keeps
+    the state before the step. The message names the particle, step, position and the
+    acceleration each effect gave it."""
+
+
 @dataclass
 class Rates:
     """Accelerations (m/s^2, (N, 3)) and density rates (kg/m^3/s, (N,)) of the real
@@ -173,11 +184,48 @@ class FluidSolver:
         # corrector phi_h = phi_n + dt/2 F(phi_h), then phi_{n+1} = 2 phi_h - phi_n = phi_n + dt F(phi_h)
         x1, v1, r1 = np.empty_like(x0), np.empty_like(v0), np.empty_like(r0)
         K.leapfrog_update(x0, v0, r0, vh, fh.acc, fh.drho, dt, x1, v1, r1, planar)
+        bad = K.first_runaway(x1, v1, r1, self.n, RUNAWAY_MACH * self.c_s)
+        if bad >= 0:  # keep the last good state (x0, ...) and say what pushed the particle
+            raise RunawayError(self._runaway_report(bad, x0, v0, r0, x1, v1, dt))
         self.x, self.v, self.rho = x1, v1, r1
         self.time += dt
         self.steps += 1
         self.last_dt = dt
         return dt
+
+    def force_breakdown(self, i: int, x: np.ndarray, v: np.ndarray, rho: np.ndarray) -> dict[str, float]:
+        """|acceleration| (m/s^2) of particle i at state (x, v, rho) from each effect: the
+        change when that effect alone is switched off ("sph": the pressure sums alone)."""
+        total = self.rates(x, v, rho).acc[i].copy()
+        saved = (self.use_av, self.use_ghosts, self.use_repulsion, self.gravity.copy(), self.solid)
+        switches = {"artificial_viscosity": ("use_av", False), "wall_ghosts": ("use_ghosts", False),
+                    "wall_repulsion": ("use_repulsion", False), "gravity": ("gravity", np.zeros(3)),
+                    "coupling (mlj, ghosts, friction)": ("solid", None)}
+        out = {}
+        try:
+            for name, (attr, off) in switches.items():
+                on = getattr(self, attr)
+                if on is None or on is False or (isinstance(on, np.ndarray) and not on.any()):
+                    continue
+                setattr(self, attr, off)
+                out[name] = float(np.linalg.norm(total - self.rates(x, v, rho).acc[i]))
+                setattr(self, attr, on)
+            self.use_av = self.use_ghosts = self.use_repulsion = False
+            self.gravity, self.solid = np.zeros(3), None
+            out["sph (pressure)"] = float(np.linalg.norm(self.rates(x, v, rho).acc[i]))
+        finally:
+            self.use_av, self.use_ghosts, self.use_repulsion, self.gravity, self.solid = saved
+        return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+    def _runaway_report(self, i, x0, v0, r0, x1, v1, dt) -> str:
+        speed = float(np.linalg.norm(v1[i]))
+        parts = self.force_breakdown(i, x0, v0, r0)
+        shown = ", ".join(f"{k} {a:.3g}" for k, a in parts.items())
+        return (f"fluid particle {i} ran away in step {self.steps + 1} (t = {self.time:g} s, dt = {dt:.3g} s): "
+                f"|u| = {speed:.3g} m/s, above {RUNAWAY_MACH:g} c_s = {RUNAWAY_MACH * self.c_s:.3g} m/s, or non-finite. "
+                f"At the last good state it was at {np.round(x0[i, :self.dim], 6).tolist()} m with |u| = "
+                f"{np.linalg.norm(v0[i]):.3g} m/s and density {r0[i]:.4g} kg/m^3; its acceleration (m/s^2) by "
+                f"effect: {shown}. The run stops at the last good state.")
 
     def advance_to(self, t: float, max_steps: int | None = None) -> int:
         """Step until time t (s) exactly; returns the number of steps."""
