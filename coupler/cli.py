@@ -105,6 +105,9 @@ def cmd_study(args) -> int:
     if args.study == "buoyancy":
         from .studies.buoyancy import main as study_main
         return study_main(out=Path(args.out), quick=args.quick)
+    if args.study == "long":
+        from .studies.long_runs import main as study_main
+        return study_main(out=Path(args.out), quick=args.quick)
     if args.study == "settling":
         from .studies.settling import main as study_main
         return study_main(out=Path(args.out), quick=args.quick, y_eq=args.y_eq)
@@ -155,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_scenes)
 
     p = sub.add_parser("study", help="accuracy-cost studies")
-    p.add_argument("study", choices=["collision", "buoyancy", "settling"])
+    p.add_argument("study", choices=["collision", "buoyancy", "settling", "long"])
     p.add_argument("--out", default="out/study", help="directory for the table (CSV, JSON) and plots (PNG)")
     p.add_argument("--quick", action="store_true", help="a smaller, shorter version (a smoke run)")
     p.add_argument("--y-eq", type=float, default=None, dest="y_eq",
