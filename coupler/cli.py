@@ -70,7 +70,8 @@ def cmd_run(args) -> int:
         wall = sum(c.timers.values()) or 1.0
         split = ", ".join(f"{k} {100 * v / wall:.0f} %" for k, v in c.timers.items())
         s0 = result.final
-        print(f"{scene.name}: {c.fluid.n} fluid particles, {scene.spheres.count} spheres, {c.steps} coupled steps "
+        n_fluid = getattr(c.fluid, "n_global", c.fluid.n)
+        print(f"{scene.name}: {n_fluid} fluid particles, {scene.spheres.count} spheres, {c.steps} coupled steps "
               f"({c.dem_steps} DEM steps of {c.dem_dt:.3g} s, {c.mode}) in {result.wall_seconds:.2f} s wall ({split})")
         if scene.spheres.count <= 3:
             for k in range(scene.spheres.count):
@@ -126,6 +127,9 @@ def cmd_bench(args) -> int:
     if args.what == "sph":
         from .bench.sph import main as bench_main
         return bench_main(sizes=args.sizes or [10000, 50000, 200000], steps=args.steps or 20, json_path=args.json)
+    if args.what == "scaling":
+        from .bench.scaling import main as bench_main
+        return bench_main(particles=(args.sizes or [200000])[0], steps=args.steps or 20, ranks=2, json_path=args.json)
     if args.what == "coupled":
         from .bench.coupled import main as bench_main
         return bench_main(sizes=args.sizes or [20000], steps=args.steps or 50, json_path=args.json)
@@ -171,10 +175,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_validate_dem)
 
     p = sub.add_parser("bench", help="benchmarks (print a table, optionally write JSON)")
-    p.add_argument("what", choices=["dem", "sph", "coupled"])
+    p.add_argument("what", choices=["dem", "sph", "coupled", "scaling"])
     p.add_argument("--sizes", type=int, nargs="+", default=None,
                    help="sphere counts (dem: 1000 10000) or fluid particle counts (sph: 10000 50000 200000; "
-                        "coupled: 20000, with 100 spheres)")
+                        "coupled: 20000, with 100 spheres; scaling: 200000, 1 vs 2 ranks)")
     p.add_argument("--steps", type=int, default=None, help="timed steps per size (dem: 2000, sph: 20, coupled: 50)")
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.set_defaults(func=cmd_bench)

@@ -81,13 +81,15 @@ class _Checkpoints:
     """Periodic checkpoints of a run's state (see :mod:`coupler.checkpoint`) and the
     SIGINT/SIGTERM guard: a signal sets a flag, the frame loop then saves and stops."""
 
-    def __init__(self, scene: Scene, out_dir, parts: dict, rank: int = 0):
+    def __init__(self, scene: Scene, out_dir, parts: dict, rank: int = 0, parallel: bool = False):
         from .checkpoint import checkpoint_path
         directory = Path(out_dir) if out_dir is not None else Path(scene.output.directory)
         self.path = checkpoint_path(directory, scene.output.name or scene.name)
         self.parts = parts  # group name -> object with checkpoint_state()/restore_state()
         self.every = scene.output.checkpoint_every
-        self.enabled = self.every > 0 and rank == 0 and all(hasattr(p, "checkpoint_state") for p in parts.values())
+        # not under MPI yet: the distributed fluid's state would have to be gathered collectively
+        self.enabled = (self.every > 0 and rank == 0 and not parallel
+                        and all(hasattr(p, "checkpoint_state") for p in parts.values()))
         self.toml = _toml_text(scene.raw)
         self.stop = False
         self._old = {}
@@ -125,7 +127,8 @@ class _Checkpoints:
         """Restore every part from ``directory``'s checkpoint; returns (frames done, step choice)."""
         from .checkpoint import CheckpointError, checkpoint_path, load
         if not self.enabled:
-            raise CheckpointError("this run keeps no checkpoints (liggghts backend, or output.checkpoint_every = 0)")
+            raise CheckpointError("this run keeps no checkpoints (liggghts backend, mpirun, or "
+                                  "output.checkpoint_every = 0)")
         groups, attrs = load(checkpoint_path(directory, self.path.name[:-len(".checkpoint.h5")]))
         if attrs.get("scene_toml") != self.toml:
             raise CheckpointError("the scene differs from the one the checkpoint was written by (file or --set "
@@ -219,6 +222,38 @@ def _frames(scene: Scene, ck: _Checkpoints, done: int, choice: StepChoice, advan
     return choice
 
 
+def mpi_world_size() -> int:
+    """Ranks of the MPI job this process belongs to (1 outside mpirun), from the launcher's
+    environment, so that a plain run never initialises MPI."""
+    import os
+    for key in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE", "MPI_LOCALNRANKS"):
+        if os.environ.get(key, "").isdigit():
+            return int(os.environ[key])
+    return 1
+
+
+def _fluid_solver(scene: Scene):
+    """The SPH solver: distributed over the MPI ranks under mpirun (:mod:`sph.parallel`)."""
+    if mpi_world_size() > 1:
+        from mpi4py import MPI
+        from sph.parallel import DistributedFluid
+        return DistributedFluid(scene, MPI.COMM_WORLD)
+    from sph.solver import FluidSolver
+    return FluidSolver(scene)
+
+
+def _fluid_frame(scene: Scene, solver) -> dict | None:
+    """The fluid's output fields (collective under MPI: every rank calls it); None on ranks
+    other than 0."""
+    fields = solver.gathered()
+    ke = solver.kinetic_energy()
+    if fields is None:
+        return None
+    fields.update(kinetic_energy=ke, dt=solver.last_dt,
+                  outside=outside_counts(scene, fluid_x=fields["position"])["fluid particles"])
+    return fields
+
+
 def _writer(scene: Scene, out_dir, attrs: dict, resume, done: int, spheres=None, fluid_mass=None):
     """A new output file, or the interrupted run's reopened after its ``done`` frames."""
     path = _output_path(scene, out_dir)
@@ -231,42 +266,48 @@ def _writer(scene: Scene, out_dir, attrs: dict, resume, done: int, spheres=None,
 
 
 def run_fluid(scene: Scene, out_dir, progress, log, resume=None) -> "FluidRunResult":
-    """Run an SPH-only scene (see :class:`sph.solver.FluidSolver`)."""
-    from sph.solver import FluidSolver
-    solver = FluidSolver(scene)
-    ck = _Checkpoints(scene, out_dir, {"fluid": solver})
+    """Run an SPH-only scene (see :class:`sph.solver.FluidSolver`; under mpirun the fluid
+    is decomposed over the ranks, :mod:`sph.parallel`, and rank 0 writes)."""
+    solver = _fluid_solver(scene)
+    rank = getattr(solver, "rank", 0)
+    if rank != 0:
+        def log(*_a, **_k):
+            return None
+    ck = _Checkpoints(scene, out_dir, {"fluid": solver}, rank, parallel=mpi_world_size() > 1)
     choice = StepChoice(0.0, math.inf, 0.0, math.inf, "sph")
     done = ck.resume(resume)[0] if resume is not None else 0
     writer = path = None
-
-    def fields():
-        return {"position": solver.x, "velocity": solver.v, "density": solver.rho, "pressure": solver.pressure(),
-                "kinetic_energy": solver.kinetic_energy(), "dt": solver.last_dt,
-                "outside": outside_counts(scene, fluid_x=solver.x)["fluid particles"]}
-    if scene.output.enabled:
+    first = _fluid_frame(scene, solver)
+    if scene.output.enabled and rank == 0:
         attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": "sph", "source": scene.source,
-                 "effects": ",".join(scene.plan.effects), "h": scene.fluid.h, "c_s": scene.fluid.c_s}
-        writer, path = _writer(scene, out_dir, attrs, resume, done, fluid_mass=solver.m)
+                 "effects": ",".join(scene.plan.effects), "h": scene.fluid.h, "c_s": scene.fluid.c_s,
+                 "ranks": mpi_world_size()}
+        writer, path = _writer(scene, out_dir, attrs, resume, done, fluid_mass=scene.fluid.mass)
         if resume is None:
-            writer.write(0.0, fluid=fields())
+            writer.write(0.0, fluid=first)
     interval, t_end = scene.output_interval, scene.numerics.t_end
     start = time.perf_counter()
+    last = [first]
 
     def advance(k):
         solver.advance_to(min(t_end, (k + 1) * interval))
         return solver.time
 
     def write():
+        last[0] = _fluid_frame(scene, solver)
         if writer is not None:
-            writer.write(solver.time, fluid=fields())
+            writer.write(solver.time, fluid=last[0])
+
+    def watch():
+        return {} if last[0] is None else {"fluid particles": last[0]["outside"]}
     try:
-        _frames(scene, ck, done, choice, advance, write, lambda c: c, progress,
-                watch=lambda: outside_counts(scene, fluid_x=solver.x), log=log)
+        _frames(scene, ck, done, choice, advance, write, lambda c: c, progress, rank, watch=watch, log=log)
     finally:
         if writer is not None:
             writer.close()
     return FluidRunResult(output=path, steps=solver.steps, wall_seconds=time.perf_counter() - start,
-                          particles=solver.n, last_dt=solver.last_dt, solver=solver)
+                          particles=getattr(solver, "n_global", solver.n), last_dt=solver.last_dt, solver=solver,
+                          rank=rank)
 
 
 @dataclass(frozen=True)
@@ -372,8 +413,15 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
     it) and rank 0 writes."""
     from .coupling.stepper import CoupledStepper
     name, choice, backend, rank, log = _start_backend(scene, out_dir, backend_name, log, comm)
-    stepper = CoupledStepper(scene, backend, choice.dt)
-    ck = _Checkpoints(scene, out_dir, {"dem": backend, "fluid": stepper.fluid, "stepper": stepper}, rank)
+    fluid = _fluid_solver(scene)
+    if getattr(fluid, "rank", 0) != 0:  # the native DEM runs on every rank alike; rank 0 writes
+        rank = fluid.rank
+
+        def log(*_a, **_k):
+            return None
+    stepper = CoupledStepper(scene, backend, choice.dt, fluid=fluid)
+    ck = _Checkpoints(scene, out_dir, {"dem": backend, "fluid": stepper.fluid, "stepper": stepper}, rank,
+                      parallel=mpi_world_size() > 1)
     done = 0
     if resume is not None:
         done, choice = ck.resume(resume)
@@ -381,21 +429,18 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
     for m in messages:
         log(m)
     fl = stepper.fluid
-
-    def fluid_fields():
-        return {"position": fl.x, "velocity": fl.v, "density": fl.rho, "pressure": fl.pressure(),
-                "kinetic_energy": fl.kinetic_energy(), "dt": fl.last_dt,
-                "outside": outside_counts(scene, fluid_x=fl.x)["fluid particles"]}
     writer = path = None
     st = backend.state()
     stats = backend.contact_stats()
+    first = _fluid_frame(scene, fl)
     if scene.output.enabled and rank == 0:
         attrs = {"scene": scene.name, "dimension": scene.dimension, "backend": name, "dt": choice.dt,
                  "source": scene.source, "effects": ",".join(scene.plan.effects), "h": scene.fluid.h,
-                 "c_s": scene.fluid.c_s, "coupling_mode": scene.coupling.mode}
-        writer, path = _writer(scene, out_dir, attrs, resume, done, spheres=st, fluid_mass=fl.m)
+                 "c_s": scene.fluid.c_s, "coupling_mode": scene.coupling.mode, "ranks": mpi_world_size()}
+        writer, path = _writer(scene, out_dir, attrs, resume, done, spheres=st, fluid_mass=scene.fluid.mass)
         if resume is None:
-            writer.write(0.0, spheres=st, stats=stats, fluid=fluid_fields())
+            writer.write(0.0, spheres=st, stats=stats, fluid=first)
+    last = [first]
     interval, t_end = scene.output_interval, scene.numerics.t_end
     start = time.perf_counter()
 
@@ -406,16 +451,22 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
     def write():
         stats = backend.contact_stats()
         st = backend.state()
+        last[0] = _fluid_frame(scene, fl)
         if writer is not None:
-            writer.write(st.time, spheres=st, stats=stats, fluid=fluid_fields(),
+            writer.write(st.time, spheres=st, stats=stats, fluid=last[0],
                          spheres_outside=outside_counts(scene, sphere_x=st.position)["spheres"])
+
+    def watch():
+        out = outside_counts(scene, sphere_x=backend.state().position)
+        if last[0] is not None:
+            out["fluid particles"] = last[0]["outside"]
+        return out
 
     def on_new(c):
         stepper.dem_dt = c.dt
     try:
         choice = _frames(scene, ck, done, choice, advance, write, _rechecker(scene, backend, messages, log, on_new),
-                         progress, rank, watch=lambda: outside_counts(scene, fl.x, backend.state().position),
-                         log=log)
+                         progress, rank, watch=watch, log=log)
     finally:
         if writer is not None:
             writer.close()

@@ -83,8 +83,8 @@ class FluidSolver:
         self._cap = 0
         self._buf = None
         #: fluid-solid forces, called in every evaluation after the pair sums as
-        #: solid(x, v, rho, p, m, n, order, cell_start, nc, lo, size, acc, drho): it adds to
-        #: acc and drho (set by the coupler; None for a fluid-only scene)
+        #: solid(x, v, rho, p, m, n_own, n_all, order, cell_start, nc, lo, size, acc, drho): it
+        #: adds to acc and drho of the own particles (set by the coupler; None without spheres)
         self.solid = None
         self.p = np.empty(self.n)
         self.acc = np.zeros((self.n, 3))
@@ -107,25 +107,33 @@ class FluidSolver:
             self.sm = np.zeros(cap)
             self._cap = cap
 
+    def local_particles(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray):
+        """The particles an evaluation sees: (x, v, rho, m, count), this process's own first.
+        Serial: its own; the distributed solver (:mod:`sph.parallel`) appends the halo."""
+        return x, v, rho, self.m, self.n
+
     def rates(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray) -> Rates:
-        """Accelerations and density rates of the state (x, v, rho)."""
+        """Accelerations and density rates of the state (x, v, rho) of the own particles."""
         n = self.n
-        K.pressures(rho, n, self.rho0, self.B, self.p)
+        x, v, rho, m, n_all = self.local_particles(x, v, rho)
+        if self.p.shape[0] < n_all:
+            self.p = np.empty(int(n_all * 1.25) + 16)
+        K.pressures(rho, n_all, self.rho0, self.B, self.p)
         reach = 2.0 * self.h
         n_ghost = 0
         if self.use_ghosts:
-            n_ghost = K.wall_ghosts(x, v, rho, self.p, self.m, n, self.wall_p, self.wall_n, reach, self.gravity,
-                                    self.hydro, self.rho0, self.B, self.no_slip, False, x, v, rho, self.p, self.m) - n
-        total = n + n_ghost
+            n_ghost = K.wall_ghosts(x, v, rho, self.p, m, n_all, self.wall_p, self.wall_n, reach, self.gravity,
+                                    self.hydro, self.rho0, self.B, self.no_slip, False, x, v, rho, self.p, m) - n_all
+        total = n_all + n_ghost
         self._buffers(total)
         ex, ev, erho, ep, em = self.ex, self.ev, self.erho, self.ep, self.em
-        ex[:n] = x
-        ev[:n] = v
-        erho[:n] = rho
-        ep[:n] = self.p
-        em[:n] = self.m
+        ex[:n_all] = x[:n_all]
+        ev[:n_all] = v[:n_all]
+        erho[:n_all] = rho[:n_all]
+        ep[:n_all] = self.p[:n_all]
+        em[:n_all] = m[:n_all]
         if n_ghost:
-            K.wall_ghosts(x, v, rho, self.p, self.m, n, self.wall_p, self.wall_n, reach, self.gravity, self.hydro,
+            K.wall_ghosts(x, v, rho, self.p, m, n_all, self.wall_p, self.wall_n, reach, self.gravity, self.hydro,
                           self.rho0, self.B, self.no_slip, True, ex, ev, erho, ep, em)
             self.counters["ghosts_made"] += n_ghost
         order, start, nc, lo, size = K.cell_sort(ex, total, 2.0 * self.h, self.dim)
@@ -141,7 +149,7 @@ class FluidSolver:
             self.counters["artificial_viscosity"] += 1
         acc = self.acc
         if self.solid is not None:
-            self.solid(x, v, rho, self.p, self.m, n, order, start, nc, lo, size, acc, self.drho)
+            self.solid(x, v, rho, self.p, m, n, n_all, order, start, nc, lo, size, acc, self.drho)
         if self.use_repulsion:
             K.wall_repulsion(x, self.m, n, self.wall_p, self.wall_n, self.wall_d0, self.wall_k, acc)
             self.counters["wall_repulsion"] += 1
@@ -184,7 +192,7 @@ class FluidSolver:
         # corrector phi_h = phi_n + dt/2 F(phi_h), then phi_{n+1} = 2 phi_h - phi_n = phi_n + dt F(phi_h)
         x1, v1, r1 = np.empty_like(x0), np.empty_like(v0), np.empty_like(r0)
         K.leapfrog_update(x0, v0, r0, vh, fh.acc, fh.drho, dt, x1, v1, r1, planar)
-        bad = K.first_runaway(x1, v1, r1, self.n, RUNAWAY_MACH * self.c_s)
+        bad = self.first_runaway(x1, v1, r1)
         if bad >= 0:  # keep the last good state (x0, ...) and say what pushed the particle
             raise RunawayError(self._runaway_report(bad, x0, v0, r0, x1, v1, dt))
         self.x, self.v, self.rho = x1, v1, r1
@@ -192,6 +200,18 @@ class FluidSolver:
         self.steps += 1
         self.last_dt = dt
         return dt
+
+    def first_runaway(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray) -> int:
+        """Index of the first own particle non-finite or faster than RUNAWAY_MACH c_s; -1 if none."""
+        return int(K.first_runaway(x, v, rho, self.n, RUNAWAY_MACH * self.c_s))
+
+    def reduce_load(self, force: np.ndarray, torque: np.ndarray) -> None:
+        """Sum the fluid's load on the spheres over processes (serial: nothing to do)."""
+
+    def gathered(self) -> dict:
+        """Every particle's position, velocity, density and pressure, in particle order
+        (the output's fields; the distributed solver gathers them to rank 0)."""
+        return {"position": self.x, "velocity": self.v, "density": self.rho, "pressure": self.pressure()}
 
     def force_breakdown(self, i: int, x: np.ndarray, v: np.ndarray, rho: np.ndarray) -> dict[str, float]:
         """|acceleration| (m/s^2) of particle i at state (x, v, rho) from each effect: the
@@ -220,7 +240,7 @@ class FluidSolver:
     def _runaway_report(self, i, x0, v0, r0, x1, v1, dt) -> str:
         speed = float(np.linalg.norm(v1[i]))
         parts = self.force_breakdown(i, x0, v0, r0)
-        shown = ", ".join(f"{k} {a:.3g}" for k, a in parts.items())
+        shown = ", ".join(f"{k} {a:.3g}" for k, a in parts.items()) or "(not evaluated under MPI)"
         return (f"fluid particle {i} ran away in step {self.steps + 1} (t = {self.time:g} s, dt = {dt:.3g} s): "
                 f"|u| = {speed:.3g} m/s, above {RUNAWAY_MACH:g} c_s = {RUNAWAY_MACH * self.c_s:.3g} m/s, or non-finite. "
                 f"At the last good state it was at {np.round(x0[i, :self.dim], 6).tolist()} m with |u| = "

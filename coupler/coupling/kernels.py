@@ -95,12 +95,14 @@ def _pair(xb, yb, zb, ub, vb, wb, rhob, prb, gx, gy, gz, gu, gv, gw_, rhog, prg,
 
 
 @jit
-def solid_forces(x, v, rho, p, m, n, order, start, nc, lo, size, centre, v_s, w_s, a_s, radius, k_mlj, d0, d_visc,
-                 wall_p, wall_n, grav, par, flags, table, acc, drho, f_s, t_s, counts):
-    """Add the fluid-sphere forces of the module doc to the real particles' acc (m/s^2) and
-    drho (kg/m^3/s), and write the opposite force (N; N/m in 2D) and torque on each sphere
-    into f_s, t_s (S, 3). ``order, start, nc, lo, size``: the SPH cell sort of the step
-    (entries order[q] >= n are wall ghosts and are skipped). par / flags: see P_* / G_*."""
+def solid_forces(x, v, rho, p, m, n, n_all, order, start, nc, lo, size, centre, v_s, w_s, a_s, radius, k_mlj, d0,
+                 d_visc, wall_p, wall_n, grav, par, flags, table, acc, drho, f_s, t_s, counts):
+    """Add the fluid-sphere forces of the module doc to the own particles' (index < n) acc
+    (m/s^2) and drho (kg/m^3/s), and write the opposite force (N; N/m in 2D) and torque on
+    each sphere into f_s, t_s (S, 3). Particles n..n_all are another process's halo: they
+    only parent mode-B ghosts (which then act on own particles); entries >= n_all are wall
+    ghosts and are skipped. ``order, start, nc, lo, size``: the SPH cell sort of the step.
+    par / flags: see P_* / G_*."""
     ns = centre.shape[0]
     ndim = 3 if flags[G_DIM] == 3 else 2
     h = par[P_H]
@@ -133,8 +135,9 @@ def solid_forces(x, v, rho, p, m, n, order, start, nc, lo, size, centre, v_s, w_
                 row = (cz * nc[1] + cy) * nc[0]
                 for q in range(start[row + x0], start[row + x1 + 1]):
                     a = order[q]
-                    if a >= n:
+                    if a >= n_all or (a >= n and mode != GHOSTS_B):
                         continue
+                    own = a < n
                     rx = x[a, 0] - centre[j, 0]
                     ry = x[a, 1] - centre[j, 1]
                     rz = x[a, 2] - centre[j, 2]
@@ -142,7 +145,7 @@ def solid_forces(x, v, rho, p, m, n, order, start, nc, lo, size, centre, v_s, w_
                     dw = r - rs
                     if dw >= reach:
                         continue
-                    if dw < 0.0:
+                    if dw < 0.0 and own:
                         counts[C_INSIDE] += 1
                     if r > 0.0:
                         ex, ey, ez = rx / r, ry / r, rz / r
@@ -155,14 +158,14 @@ def solid_forces(x, v, rho, p, m, n, order, start, nc, lo, size, centre, v_s, w_
                     ux, uy, uz = v[a, 0] - sx, v[a, 1] - sy, v[a, 2] - sz
                     un = ux * ex + uy * ey + uz * ez
                     fx = fy = fz = 0.0  # force (N) on particle a from sphere j
-                    if use_mlj and dw < d0[j]:
+                    if use_mlj and own and dw < d0[j]:
                         qq = (d0[j] - dw) / (d0[j] + rs)
                         fn = k_mlj[j] * qq * qq * qq * qq
                         fx += fn * ex
                         fy += fn * ey
                         fz += fn * ez
                         counts[C_MLJ] += 1
-                    if use_fr and dw < d_visc[j]:
+                    if use_fr and own and dw < d_visc[j]:
                         tx, ty, tz = ux - un * ex, uy - un * ey, uz - un * ez
                         vt = math.sqrt(tx * tx + ty * ty + tz * tz)
                         if vt > 0.0:
@@ -176,7 +179,8 @@ def solid_forces(x, v, rho, p, m, n, order, start, nc, lo, size, centre, v_s, w_
                         gy = centre[j, 1] + (rs - dw) * ey
                         gz = centre[j, 2] + (rs - dw) * ez
                         if not _ghost_dropped(gx, gy, gz, j, centre, radius, wall_p, wall_n):
-                            counts[C_GHOSTS] += 1
+                            if own:
+                                counts[C_GHOSTS] += 1
                             # mirrored velocity: normal part (relative to the surface) reversed
                             gu = v[a, 0] - 2.0 * un * ex
                             gv = v[a, 1] - 2.0 * un * ey

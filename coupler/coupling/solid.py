@@ -59,8 +59,8 @@ class SolidLoad:
         self.omega[:] = omega
         self.accel[:] = 0.0 if accel is None else accel
 
-    def __call__(self, x, v, rho, p, m, n, order, start, nc, lo, size, acc, drho) -> None:
-        K.solid_forces(x, v, rho, p, m, n, order, start, nc, lo, size, self.centre, self.velocity, self.omega,
+    def __call__(self, x, v, rho, p, m, n, n_all, order, start, nc, lo, size, acc, drho) -> None:
+        K.solid_forces(x, v, rho, p, m, n, n_all, order, start, nc, lo, size, self.centre, self.velocity, self.omega,
                        self.accel, self.radius, self.k, self.d0, self.d_visc, self.wall_p, self.wall_n, self.gravity,
                        self.par, self.flags, EXP_TABLE, acc, drho, self.force, self.torque, self.counts)
         self.calls += 1
@@ -75,7 +75,7 @@ class SolidLoad:
         order, start, nc, lo, size = cell_sort(x, n, 2.0 * h, dim)
         acc = np.zeros((n, 3))
         drho = np.zeros(n)
-        self(x, v, rho, p, m, n, order, start, nc, lo, size, acc, drho)
+        self(x, v, rho, p, m, n, n, order, start, nc, lo, size, acc, drho)
         return acc, drho
 
     def counters(self) -> dict[str, int]:

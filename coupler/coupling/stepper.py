@@ -58,13 +58,13 @@ class _TimedSolid:
 class CoupledStepper:
     """Fluid (:class:`sph.solver.FluidSolver`) and spheres (a DEM backend) stepped together."""
 
-    def __init__(self, scene: Scene, backend: DEMBackend, dem_dt: float):
+    def __init__(self, scene: Scene, backend: DEMBackend, dem_dt: float, fluid=None):
         from sph.solver import FluidSolver
         self.scene = scene
         self.backend = backend
         self.dem_dt = float(dem_dt)
         self.mode = scene.coupling.mode
-        self.fluid = FluidSolver(scene)
+        self.fluid = fluid if fluid is not None else FluidSolver(scene)
         st = backend.state()
         self.solid = SolidLoad(scene, st.radius)
         self.timers = {"sph": 0.0, "solid": 0.0, "dem": 0.0, "exchange": 0.0}
@@ -122,6 +122,7 @@ class CoupledStepper:
         solid_before = self.timers["solid"]
         dt = self.fluid.step(dt_limit=dt_limit, dt_rule=self._rule, at_half=at_half)
         t2 = time.perf_counter()
+        self.fluid.reduce_load(solid.force, solid.torque)  # MPI: the sum over ranks
         if not dt > 0.0:
             self.fluid.check_finite()
             raise FloatingPointError(f"the coupled step collapsed to dt = {dt} s at t = {self.fluid.time:g} s (the "

@@ -137,7 +137,7 @@ def resting_sphere_tank(spacing: float = 0.005, t_end: float = 10.0) -> dict:
 
 def main(out: Path, quick: bool = False, log=print) -> int:
     out.mkdir(parents=True, exist_ok=True)
-    res = {"granite_pile": granite_pile(100 if quick else 300, 1.0 if quick else 10.0),
+    res = {"granite_pile": granite_pile(100 if quick else 300, 1.0 if quick else 10.0, settle=0.6 if quick else 2.0),
            "fast_impacts": fast_impacts(10.0),
            "resting_sphere_tank": resting_sphere_tank(0.01 if quick else 0.005, 2.0 if quick else 10.0)}
     text = json.dumps(res, indent=1)

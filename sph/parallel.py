@@ -1,0 +1,243 @@
+"""SPH over MPI ranks: recursive coordinate bisection, halos of width 2h, global step size.
+
+Every rank builds the scene (all ranks read the same file), cuts the fluid into boxes by
+recursive coordinate bisection (at each level the ranks are halved and the particles split
+at the matching quantile along the longest axis of their bounding box; outer faces are
+open, so every point has exactly one owner) and keeps its own particles. Each force
+evaluation (two per step) first sends every rank the own particles within 2h of its box
+(the halo: position, velocity, density, mass); the halo takes part in the pair sums, the
+wall ghosts and the mode-B sphere ghosts as neighbours only, so each rank gets the rates of
+its own particles exactly as one process would, up to summation order. The (P6) step uses
+the global largest speed and acceleration (``allreduce`` MAX), so all ranks take the same
+step. After every step, particles that crossed into another box move there; every
+``REBALANCE_EVERY`` steps the boxes are recomputed from all positions, so the counts stay
+balanced as the fluid moves.
+
+The fluid's force and torque on the spheres are summed over ranks (``allreduce``) before
+they go to the DEM (:meth:`DistributedFluid.reduce_load`). Output is gathered to rank 0 in
+particle-id order (:meth:`DistributedFluid.gathered`); rank 0 writes one file.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from coupler._numba import jit
+
+from .solver import FluidSolver
+
+REBALANCE_EVERY = 25
+
+
+def rcb_boxes(x: np.ndarray, ranks: int, dim: int) -> np.ndarray:
+    """Boxes (ranks, 2, 3) of a recursive coordinate bisection of the points x (N, 3)."""
+    boxes = np.empty((ranks, 2, 3))
+
+    def split(idx: np.ndarray, first: int, count: int, lo: np.ndarray, hi: np.ndarray) -> None:
+        if count == 1:
+            boxes[first, 0], boxes[first, 1] = lo, hi
+            return
+        left = count // 2
+        pts = x[idx]
+        axis = int(np.argmax(pts[:, :dim].max(axis=0) - pts[:, :dim].min(axis=0))) if len(pts) else 0
+        coords = pts[:, axis]
+        k = int(round(len(coords) * left / count))
+        if len(coords) == 0:
+            cut = 0.5 * (max(lo[axis], -1e30) + min(hi[axis], 1e30))
+        elif k <= 0:
+            cut = coords.min()
+        elif k >= len(coords):
+            cut = np.nextafter(coords.max(), np.inf)
+        else:
+            part = np.partition(coords, k - 1)
+            cut = 0.5 * (part[k - 1] + np.min(part[k:]))
+        hl, lh = hi.copy(), lo.copy()
+        hl[axis] = cut
+        lh[axis] = cut
+        split(idx[coords < cut], first, left, lo, hl)
+        split(idx[coords >= cut], first + left, count - left, lh, hi)
+    split(np.arange(len(x)), 0, ranks, np.full(3, -np.inf), np.full(3, np.inf))
+    return boxes
+
+
+def owners(x: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """The rank owning each point: lo <= x < hi on every axis (outer faces open)."""
+    out = np.full(len(x), -1, dtype=np.int64)
+    for r in range(boxes.shape[0]):
+        inside = np.all((x >= boxes[r, 0]) & (x < boxes[r, 1]), axis=1)
+        out[inside & (out < 0)] = r
+    return out
+
+
+@jit
+def near_box(x, box, width):
+    """Points within ``width`` of a box (closed, per axis): a boolean mask."""
+    out = np.empty(x.shape[0], dtype=np.bool_)
+    for i in range(x.shape[0]):
+        ok = True
+        for k in range(3):
+            if x[i, k] < box[0, k] - width or x[i, k] > box[1, k] + width:
+                ok = False
+                break
+        out[i] = ok
+    return out
+
+
+class DistributedFluid(FluidSolver):
+    """The SPH solver on this rank's particles (see module doc); comm: an mpi4py communicator."""
+
+    def __init__(self, scene, comm):
+        super().__init__(scene)
+        self.comm = comm
+        self.rank, self.size = comm.Get_rank(), comm.Get_size()
+        self.ids = np.arange(self.n, dtype=np.int64)
+        self.n_global = self.n
+        self.halo_counts = []  # halo particles received per evaluation (for the benchmark)
+        self.comm_seconds = {"halo": 0.0, "migrate": 0.0, "reduce": 0.0}
+        self._repartition(self.x.copy(), self.v.copy(), self.rho.copy(), self.m.copy(), self.ids.copy(), everyone=False)
+
+    # ---------------------------------------------------------------- decomposition
+    def _keep(self, x, v, rho, m, ids) -> None:
+        order = np.argsort(ids, kind="stable")  # deterministic local order
+        self.x, self.v, self.rho, self.m, self.ids = (np.ascontiguousarray(a[order]) for a in (x, v, rho, m, ids))
+        self.n = int(len(self.ids))
+        self.acc = np.zeros((self.n, 3))
+        self.drho = np.zeros(self.n)
+
+    def _repartition(self, x, v, rho, m, ids, everyone: bool = True) -> None:
+        """New boxes from all positions (allgather; at the start every rank already holds
+        them all), then keep what this rank owns."""
+        if everyone:
+            everything = self.comm.allgather((x, v, rho, m, ids))
+            X, V, R, M, I = (np.concatenate([e[k] for e in everything]) for k in range(5))
+        else:
+            X, V, R, M, I = x, v, rho, m, ids
+        order = np.argsort(I, kind="stable")
+        X, V, R, M, I = X[order], V[order], R[order], M[order], I[order]
+        self.boxes = rcb_boxes(X, self.size, self.dim)
+        mine = owners(X, self.boxes) == self.rank
+        self._keep(X[mine], V[mine], R[mine], M[mine], I[mine])
+
+    def _migrate(self) -> None:
+        """Send the particles that left this rank's box to their new owners (only those:
+        the others stay in place, in their order)."""
+        box = self.boxes[self.rank]
+        leaving = ~np.all((self.x >= box[0]) & (self.x < box[1]), axis=1)
+        out = [None] * self.size
+        if leaving.any():
+            idx = np.flatnonzero(leaving)
+            dest = owners(self.x[idx], self.boxes)
+            for r in range(self.size):
+                sel = idx[dest == r]
+                if r != self.rank and len(sel):
+                    out[r] = (self.x[sel], self.v[sel], self.rho[sel], self.m[sel], self.ids[sel])
+        got = [g for g in self.comm.alltoall(out) if g is not None]
+        if not leaving.any() and not got:
+            return
+        stay = ~leaving
+        parts = [(self.x[stay], self.v[stay], self.rho[stay], self.m[stay], self.ids[stay])] + got
+        self.x, self.v, self.rho, self.m, self.ids = (np.ascontiguousarray(np.concatenate([p[k] for p in parts]))
+                                                      for k in range(5))
+        if self.n != len(self.ids):
+            self.n = int(len(self.ids))
+            self.acc = np.zeros((self.n, 3))
+            self.drho = np.zeros(self.n)
+
+    # ---------------------------------------------------------------- evaluation
+    def local_particles(self, x, v, rho):
+        """Own particles, then the halo from every other rank (within 2h of this box)."""
+        t0 = time.perf_counter()
+        width = 2.0 * self.h * (1.0 + 1e-9)
+        out = [None] * self.size
+        for r in range(self.size):
+            if r == self.rank:
+                out[r] = None
+                continue
+            sel = near_box(x, self.boxes[r], width)
+            out[r] = (x[sel], v[sel], rho[sel], self.m[sel])
+        got = [g for g in self.comm.alltoall(out) if g is not None]
+        halo = sum(len(g[0]) for g in got)
+        self.halo_counts.append(halo)
+        if not halo:
+            self.comm_seconds["halo"] += time.perf_counter() - t0
+            return x, v, rho, self.m, self.n
+        xa = np.concatenate([x] + [g[0] for g in got])
+        va = np.concatenate([v] + [g[1] for g in got])
+        ra = np.concatenate([rho] + [g[2] for g in got])
+        ma = np.concatenate([self.m] + [g[3] for g in got])
+        self.comm_seconds["halo"] += time.perf_counter() - t0
+        return xa, va, ra, ma, len(ma)
+
+    def p6_step(self, a_max: float) -> float:
+        """(P6) with the largest speed and acceleration over all ranks: one step for all."""
+        from mpi4py import MPI
+        from . import kernels as K
+        t0 = time.perf_counter()
+        u = self.comm.allreduce(float(K.max_speed(self.v, self.n)), op=MPI.MAX)
+        a_max = self.comm.allreduce(float(a_max), op=MPI.MAX)
+        self.comm_seconds["reduce"] += time.perf_counter() - t0
+        u_max = max(u, self.c_s)
+        dt = self.h / u_max
+        if a_max > 0.0:
+            dt = min(dt, float(np.sqrt(self.h / a_max)))
+        return self.beta_s * dt
+
+    def first_runaway(self, x, v, rho) -> int:
+        """The local runaway index, agreed on by all ranks (every rank stops together)."""
+        local = super().first_runaway(x, v, rho)
+        flags = self.comm.allgather(local >= 0)
+        if local < 0 and any(flags):
+            from .solver import RunawayError
+            raise RunawayError(f"a fluid particle on rank {flags.index(True)} ran away in step {self.steps + 1} "
+                               f"(t = {self.time:g} s); that rank reports it. The run stops at the last good state.")
+        return local
+
+    def force_breakdown(self, i, x, v, rho) -> dict[str, float]:
+        return {}  # its evaluations are collective; only one rank would ask
+
+    def step(self, dt_limit=None, dt_rule=None, at_half=None) -> float:
+        dt = super().step(dt_limit=dt_limit, dt_rule=dt_rule, at_half=at_half)
+        t0 = time.perf_counter()
+        if self.steps % REBALANCE_EVERY == 0:
+            self._repartition(self.x, self.v, self.rho, self.m, self.ids)
+        else:
+            self._migrate()
+        self.comm_seconds["migrate"] += time.perf_counter() - t0
+        return dt
+
+    def check_finite(self) -> None:
+        bad = self.comm.allgather(not (np.isfinite(self.x).all() and np.isfinite(self.v).all()
+                                       and np.isfinite(self.rho).all()))
+        if any(bad):
+            if bad[self.rank]:
+                super().check_finite()
+            raise FloatingPointError(f"a fluid particle on rank {bad.index(True)} became non-finite by "
+                                     f"t = {self.time:g} s")
+
+    def reduce_load(self, force: np.ndarray, torque: np.ndarray) -> None:
+        """Sum the fluid's force and torque on the spheres over ranks (in place)."""
+        from mpi4py import MPI
+        self.comm.Allreduce(MPI.IN_PLACE, force, op=MPI.SUM)
+        self.comm.Allreduce(MPI.IN_PLACE, torque, op=MPI.SUM)
+
+    # ---------------------------------------------------------------- output
+    def gathered(self) -> dict | None:
+        """All particles' position, velocity, density, pressure in id order, on rank 0
+        (None elsewhere): the output's fields."""
+        parts = self.comm.gather((self.ids, self.x, self.v, self.rho, self.pressure()), root=0)
+        if self.rank != 0:
+            return None
+        ids = np.concatenate([p[0] for p in parts])
+        order = np.argsort(ids)
+        return {"position": np.concatenate([p[1] for p in parts])[order],
+                "velocity": np.concatenate([p[2] for p in parts])[order],
+                "density": np.concatenate([p[3] for p in parts])[order],
+                "pressure": np.concatenate([p[4] for p in parts])[order]}
+
+    def kinetic_energy(self) -> float:
+        return float(self.comm.allreduce(super().kinetic_energy()))
+
+    def balance(self) -> list[int]:
+        """Own particle count per rank."""
+        return self.comm.allgather(self.n)

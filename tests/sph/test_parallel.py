@@ -1,0 +1,86 @@
+"""SPH over MPI ranks (sph/parallel.py): the bisection, and 2 ranks against 1 under mpirun
+(dam-break front, settling trajectory on both DEM backends)."""
+import os
+import shutil
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from sph.parallel import near_box, owners, rcb_boxes
+
+ENV = dict(os.environ, NUMBA_NUM_THREADS="1", OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+
+
+def have_mpi() -> bool:
+    if shutil.which("mpirun") is None:
+        return False
+    try:
+        import mpi4py  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize("ranks", [2, 3, 4, 7])
+def test_bisection_gives_every_point_one_owner_and_balances(ranks):
+    rng = np.random.default_rng(1)
+    x = np.zeros((5000, 3))
+    x[:, :2] = rng.random((5000, 2)) * [3.0, 1.0]  # a long domain: the first cut is along x
+    boxes = rcb_boxes(x, ranks, 2)
+    own = owners(x, boxes)
+    assert np.all(own >= 0)
+    counts = np.bincount(own, minlength=ranks)
+    assert counts.max() - counts.min() <= 2
+    if ranks == 2:
+        assert np.isfinite(boxes[0, 1, 0]) and not np.isfinite(boxes[0, 1, 1])  # cut in x
+    # halo selection: the points within w of a box
+    w = 0.05
+    sel = near_box(x, boxes[0], w)
+    assert sel[own == 0].all() and sel.sum() > counts[0]
+
+
+def mpirun(ranks, args, out):
+    cmd = ([] if ranks == 1 else ["mpirun", "-np", str(ranks), "--oversubscribe"]) + \
+        [sys.executable, "-m", "coupler.cli", "run", *args, "--no-progress", "--out", str(out)]
+    p = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return p.stdout
+
+
+@pytest.mark.skipif(not have_mpi(), reason="mpirun or mpi4py is not installed")
+def test_dam_break_on_two_ranks_matches_one(tmp_path):
+    args = ["dam_break", "--set", "numerics.t_end=0.12", "--set", "sph.spacing=0.003",
+            "--set", "numerics.output_interval=0.04"]
+    mpirun(1, args, tmp_path / "one")
+    mpirun(2, args, tmp_path / "two")
+    with h5py.File(tmp_path / "one" / "dam_break.h5") as a, h5py.File(tmp_path / "two" / "dam_break.h5") as b:
+        xa, xb = a["fluid/position"][:], b["fluid/position"][:]
+        assert b.attrs["ranks"] == 2 and xa.shape == xb.shape
+        front_a = np.percentile(xa[-1, :, 0], 99.5)
+        front_b = np.percentile(xb[-1, :, 0], 99.5)
+        assert front_a > 1.3 * np.percentile(xa[0, :, 0], 99.5)  # the surge moved
+        # summation order differs and the surge amplifies it: measured 0.58 mm (0.4 %) after 0.12 s
+        assert abs(front_a - front_b) < 0.01 * front_a
+        np.testing.assert_allclose(a["fluid/kinetic_energy"][:], b["fluid/kinetic_energy"][:], rtol=0.02)
+
+
+@pytest.mark.skipif(not have_mpi(), reason="mpirun or mpi4py is not installed")
+@pytest.mark.parametrize("dem", ["native", "liggghts"])
+def test_settling_on_two_ranks_matches_one(tmp_path, dem):
+    if dem == "liggghts":
+        from coupler.dem.liggghts.library import available
+        if not available():
+            pytest.skip("LIGGGHTS is not installed")
+    args = ["settling", "--dem", dem, "--set", "numerics.t_end=0.1", "--set", "sph.spacing=0.01",
+            "--set", "numerics.output_interval=0.02"]
+    mpirun(1, args, tmp_path / "one")
+    out = mpirun(2, args, tmp_path / "two")
+    assert "1196 fluid particles" in out
+    with h5py.File(tmp_path / "one" / "settling.h5") as a, h5py.File(tmp_path / "two" / "settling.h5") as b:
+        ya, yb = a["spheres/position"][:], b["spheres/position"][:]
+        assert ya[0, 0, 1] - ya[-1, 0, 1] > 0.01  # it fell
+        assert np.abs(ya - yb).max() < 1e-4  # measured 2.2e-6 m after 0.1 s
+        assert np.abs(a["spheres/velocity"][:] - b["spheres/velocity"][:]).max() < 2e-3
