@@ -10,8 +10,11 @@ wall ghosts and the mode-B sphere ghosts as neighbours only, so each rank gets t
 its own particles exactly as one process would, up to summation order. The (P6) step uses
 the global largest speed and acceleration (``allreduce`` MAX), so all ranks take the same
 step. After every step, particles that crossed into another box move there; every
-``REBALANCE_EVERY`` steps the boxes are recomputed from all positions, so the counts stay
-balanced as the fluid moves.
+``REBALANCE_EVERY`` steps the ranks compare their compute time (communication waits left
+out), and when the busiest is more than 5 % above the mean the boxes are cut again from all
+positions (a sample of about 20 000), each weighted by its rank's measured cost per
+particle (particles near walls cost more: they carry wall ghosts); then only the particles
+whose owner changed move.
 
 The fluid's force and torque on the spheres are summed over ranks (``allreduce``) before
 they go to the DEM (:meth:`DistributedFluid.reduce_load`). Output is gathered to rank 0 in
@@ -28,11 +31,15 @@ from coupler._numba import jit
 from .solver import FluidSolver
 
 REBALANCE_EVERY = 25
+IMBALANCE = 1.05  # re-cut when the busiest rank computes 5 % longer than the mean
+REBALANCE_SAMPLE = 20000  # positions the new cuts are computed from
 
 
-def rcb_boxes(x: np.ndarray, ranks: int, dim: int) -> np.ndarray:
-    """Boxes (ranks, 2, 3) of a recursive coordinate bisection of the points x (N, 3)."""
+def rcb_boxes(x: np.ndarray, ranks: int, dim: int, weights: np.ndarray | None = None) -> np.ndarray:
+    """Boxes (ranks, 2, 3) of a recursive coordinate bisection of the points x (N, 3); with
+    ``weights`` (N,) each cut splits the total weight (the measured cost) instead of the count."""
     boxes = np.empty((ranks, 2, 3))
+    w_all = np.ones(len(x)) if weights is None else np.asarray(weights, dtype=float)
 
     def split(idx: np.ndarray, first: int, count: int, lo: np.ndarray, hi: np.ndarray) -> None:
         if count == 1:
@@ -42,16 +49,17 @@ def rcb_boxes(x: np.ndarray, ranks: int, dim: int) -> np.ndarray:
         pts = x[idx]
         axis = int(np.argmax(pts[:, :dim].max(axis=0) - pts[:, :dim].min(axis=0))) if len(pts) else 0
         coords = pts[:, axis]
-        k = int(round(len(coords) * left / count))
+        order = np.argsort(coords, kind="stable")
+        cum = np.cumsum(w_all[idx][order])
+        k = int(np.searchsorted(cum, cum[-1] * left / count, side="right")) if len(cum) else 0
         if len(coords) == 0:
             cut = 0.5 * (max(lo[axis], -1e30) + min(hi[axis], 1e30))
         elif k <= 0:
-            cut = coords.min()
+            cut = coords[order[0]]
         elif k >= len(coords):
-            cut = np.nextafter(coords.max(), np.inf)
+            cut = np.nextafter(coords[order[-1]], np.inf)
         else:
-            part = np.partition(coords, k - 1)
-            cut = 0.5 * (part[k - 1] + np.min(part[k:]))
+            cut = 0.5 * (coords[order[k - 1]] + coords[order[k]])
         hl, lh = hi.copy(), lo.copy()
         hl[axis] = cut
         lh[axis] = cut
@@ -95,7 +103,9 @@ class DistributedFluid(FluidSolver):
         self.n_global = self.n
         self.halo_counts = []  # halo particles received per evaluation (for the benchmark)
         self.comm_seconds = {"halo": 0.0, "migrate": 0.0, "reduce": 0.0}
-        self._repartition(self.x.copy(), self.v.copy(), self.rho.copy(), self.m.copy(), self.ids.copy(), everyone=False)
+        self._busy = 0.0  # compute seconds since the last balance check
+        self.rebalances = 0
+        self._repartition(self.x.copy(), self.v.copy(), self.rho.copy(), self.m.copy(), self.ids.copy())
 
     # ---------------------------------------------------------------- decomposition
     def _keep(self, x, v, rho, m, ids) -> None:
@@ -105,16 +115,10 @@ class DistributedFluid(FluidSolver):
         self.acc = np.zeros((self.n, 3))
         self.drho = np.zeros(self.n)
 
-    def _repartition(self, x, v, rho, m, ids, everyone: bool = True) -> None:
-        """New boxes from all positions (allgather; at the start every rank already holds
-        them all), then keep what this rank owns."""
-        if everyone:
-            everything = self.comm.allgather((x, v, rho, m, ids))
-            X, V, R, M, I = (np.concatenate([e[k] for e in everything]) for k in range(5))
-        else:
-            X, V, R, M, I = x, v, rho, m, ids
-        order = np.argsort(I, kind="stable")
-        X, V, R, M, I = X[order], V[order], R[order], M[order], I[order]
+    def _repartition(self, x, v, rho, m, ids) -> None:
+        """The first boxes, from all particles (every rank holds them all at the start);
+        keep what this rank owns."""
+        X, V, R, M, I = x, v, rho, m, ids
         self.boxes = rcb_boxes(X, self.size, self.dim)
         mine = owners(X, self.boxes) == self.rank
         self._keep(X[mine], V[mine], R[mine], M[mine], I[mine])
@@ -197,14 +201,34 @@ class DistributedFluid(FluidSolver):
         return {}  # its evaluations are collective; only one rank would ask
 
     def step(self, dt_limit=None, dt_rule=None, at_half=None) -> float:
+        t_start, comm_start = time.perf_counter(), sum(self.comm_seconds.values())
         dt = super().step(dt_limit=dt_limit, dt_rule=dt_rule, at_half=at_half)
         t0 = time.perf_counter()
+        self._busy += (t0 - t_start) - (sum(self.comm_seconds.values()) - comm_start)
+        self._migrate()
         if self.steps % REBALANCE_EVERY == 0:
-            self._repartition(self.x, self.v, self.rho, self.m, self.ids)
-        else:
-            self._migrate()
+            self._rebalance()
         self.comm_seconds["migrate"] += time.perf_counter() - t0
         return dt
+
+    def _rebalance(self) -> None:
+        """Re-cut the boxes when the ranks' compute time (waits excluded) differs by more
+        than IMBALANCE, weighting each particle by its rank's cost per particle."""
+        busy = self.comm.allgather((self._busy, self.n))
+        self._busy = 0.0
+        times = np.array([b[0] for b in busy])
+        if times.max() <= IMBALANCE * times.mean():
+            return
+        self.rebalances += 1
+        cost = max(times[self.rank], 1e-12) / max(self.n, 1)
+        # the cuts from a sample (every stride-th particle of each rank, ~REBALANCE_SAMPLE in
+        # all), then only the particles whose owner changed move
+        stride = max(1, int(sum(b[1] for b in busy) // REBALANCE_SAMPLE))
+        sample = self.comm.allgather((self.x[::stride], cost))
+        X = np.concatenate([p[0] for p in sample])
+        W = np.concatenate([np.full(len(p[0]), p[1]) for p in sample])
+        self.boxes = rcb_boxes(X, self.size, self.dim, W)
+        self._migrate()
 
     def check_finite(self) -> None:
         bad = self.comm.allgather(not (np.isfinite(self.x).all() and np.isfinite(self.v).all()
