@@ -77,19 +77,26 @@ class Interrupted(KeyboardInterrupt):
         self.time, self.checkpoint = t, checkpoint
 
 
+def _mpi_lor():
+    from mpi4py import MPI
+    return MPI.LOR
+
+
 class _Checkpoints:
     """Periodic checkpoints of a run's state (see :mod:`coupler.checkpoint`) and the
     SIGINT/SIGTERM guard: a signal sets a flag, the frame loop then saves and stops."""
 
-    def __init__(self, scene: Scene, out_dir, parts: dict, rank: int = 0, parallel: bool = False):
+    def __init__(self, scene: Scene, out_dir, parts: dict, rank: int = 0, comm=None):
         from .checkpoint import checkpoint_path
         directory = Path(out_dir) if out_dir is not None else Path(scene.output.directory)
         self.path = checkpoint_path(directory, scene.output.name or scene.name)
         self.parts = parts  # group name -> object with checkpoint_state()/restore_state()
         self.every = scene.output.checkpoint_every
-        # not under MPI yet: the distributed fluid's state would have to be gathered collectively
-        self.enabled = (self.every > 0 and rank == 0 and not parallel
-                        and all(hasattr(p, "checkpoint_state") for p in parts.values()))
+        # under MPI (comm: the distributed fluid's) every rank takes part (the fluid is
+        # gathered), rank 0 writes; the liggghts backend keeps no checkpoint_state
+        self.comm = comm
+        self.rank = rank
+        self.enabled = self.every > 0 and all(hasattr(p, "checkpoint_state") for p in parts.values())
         self.toml = _toml_text(scene.raw)
         self.stop = False
         self._old = {}
@@ -120,15 +127,24 @@ class _Checkpoints:
         from .checkpoint import save
         attrs = {"frames": frames, "scene_toml": self.toml, "dt": choice.dt, "t_contact": choice.t_contact,
                  "v_close": choice.v_close, "steps_per_contact": choice.steps_per_contact, "source": choice.source}
-        save(self.path, {k: p.checkpoint_state() for k, p in self.parts.items()}, attrs)
+        states = {k: p.checkpoint_state() for k, p in self.parts.items()}  # collective under MPI
+        if self.rank == 0:
+            save(self.path, states, attrs)
+        if self.comm is not None:
+            self.comm.Barrier()  # the file is complete before any rank goes on (or stops)
         return self.path
+
+    def should_stop(self) -> bool:
+        """A signal was received (on any rank, under MPI: all stop together)."""
+        if self.comm is not None:
+            return bool(self.comm.allreduce(self.stop, op=_mpi_lor()))
+        return self.stop
 
     def resume(self, directory) -> tuple[int, StepChoice]:
         """Restore every part from ``directory``'s checkpoint; returns (frames done, step choice)."""
         from .checkpoint import CheckpointError, checkpoint_path, load
         if not self.enabled:
-            raise CheckpointError("this run keeps no checkpoints (liggghts backend, mpirun, or "
-                                  "output.checkpoint_every = 0)")
+            raise CheckpointError("this run keeps no checkpoints (liggghts backend, or output.checkpoint_every = 0)")
         groups, attrs = load(checkpoint_path(directory, self.path.name[:-len(".checkpoint.h5")]))
         if attrs.get("scene_toml") != self.toml:
             raise CheckpointError("the scene differs from the one the checkpoint was written by (file or --set "
@@ -206,7 +222,7 @@ def _frames(scene: Scene, ck: _Checkpoints, done: int, choice: StepChoice, advan
                         log(f"t = {t:g} s: {count} {what} outside the domain (kept in the run and counted in "
                             f"the output's 'outside' series)")
                     seen[what] = count
-                if ck.stop:
+                if ck.should_stop():
                     raise Interrupted(t, ck.save(k + 1, choice, force=True))
     except FloatingPointError as exc:
         from sph.solver import RunawayError
@@ -273,7 +289,7 @@ def run_fluid(scene: Scene, out_dir, progress, log, resume=None) -> "FluidRunRes
     if rank != 0:
         def log(*_a, **_k):
             return None
-    ck = _Checkpoints(scene, out_dir, {"fluid": solver}, rank, parallel=mpi_world_size() > 1)
+    ck = _Checkpoints(scene, out_dir, {"fluid": solver}, rank, comm=getattr(solver, "comm", None))
     choice = StepChoice(0.0, math.inf, 0.0, math.inf, "sph")
     done = ck.resume(resume)[0] if resume is not None else 0
     writer = path = None
@@ -421,7 +437,7 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
             return None
     stepper = CoupledStepper(scene, backend, choice.dt, fluid=fluid)
     ck = _Checkpoints(scene, out_dir, {"dem": backend, "fluid": stepper.fluid, "stepper": stepper}, rank,
-                      parallel=mpi_world_size() > 1)
+                      comm=getattr(fluid, "comm", None))
     done = 0
     if resume is not None:
         done, choice = ck.resume(resume)

@@ -101,6 +101,7 @@ class DistributedFluid(FluidSolver):
         self.rank, self.size = comm.Get_rank(), comm.Get_size()
         self.ids = np.arange(self.n, dtype=np.int64)
         self.n_global = self.n
+        self.mass0 = float(self.m[0]) if self.n else 0.0  # rho0 s^d, the same for every particle
         self.halo_counts = []  # halo particles received per evaluation (for the benchmark)
         self.comm_seconds = {"halo": 0.0, "migrate": 0.0, "reduce": 0.0}
         self._busy = 0.0  # compute seconds since the last balance check
@@ -244,6 +245,30 @@ class DistributedFluid(FluidSolver):
         from mpi4py import MPI
         self.comm.Allreduce(MPI.IN_PLACE, force, op=MPI.SUM)
         self.comm.Allreduce(MPI.IN_PLACE, torque, op=MPI.SUM)
+
+    # ---------------------------------------------------------------- checkpoints
+    def checkpoint_state(self) -> dict:
+        """All particles' state in id order, gathered to rank 0 (collective; the other ranks
+        get their own part, unused)."""
+        state = super().checkpoint_state()
+        parts = self.comm.gather((self.ids, self.x, self.v, self.rho), root=0)
+        if self.rank == 0:
+            order = np.argsort(np.concatenate([p[0] for p in parts]))
+            for k, name in enumerate(("x", "v", "rho"), start=1):
+                state[name] = np.concatenate([p[k] for p in parts])[order]
+        return state
+
+    def restore_state(self, d: dict) -> None:
+        """Continue from a checkpoint's global arrays: cut them into boxes afresh (so the
+        summation order, and hence the last bits, may differ from the interrupted run)."""
+        if d["x"].shape[0] != self.n_global:
+            from coupler.checkpoint import CheckpointError
+            raise CheckpointError(f"the checkpoint has {d['x'].shape[0]} fluid particles, the scene {self.n_global}")
+        self.time, self.steps = float(d["time"]), int(d["steps"])
+        self.last_dt, self.last_p6, self.last_a_max = float(d["last_dt"]), float(d["last_p6"]), float(d["last_a_max"])
+        n = self.n_global
+        self._repartition(np.asarray(d["x"], float), np.asarray(d["v"], float), np.asarray(d["rho"], float),
+                          np.full(n, self.mass0), np.arange(n, dtype=np.int64))
 
     # ---------------------------------------------------------------- output
     def gathered(self) -> dict | None:

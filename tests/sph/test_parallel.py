@@ -84,3 +84,39 @@ def test_settling_on_two_ranks_matches_one(tmp_path, dem):
         assert ya[0, 0, 1] - ya[-1, 0, 1] > 0.01  # it fell
         assert np.abs(ya - yb).max() < 1e-4  # measured 2.2e-6 m after 0.1 s
         assert np.abs(a["spheres/velocity"][:] - b["spheres/velocity"][:]).max() < 2e-3
+
+
+@pytest.mark.skipif(not have_mpi(), reason="mpirun or mpi4py is not installed")
+def test_two_rank_run_killed_and_resumed(tmp_path):
+    """Checkpoints under MPI: the fluid is gathered to rank 0 (one file); a 2-rank run
+    killed part-way and resumed on 2 ranks ends where the uninterrupted run does (not
+    bitwise: the resumed fluid is cut into boxes afresh, so sums are reordered)."""
+    import signal
+    import time
+    args = ["settling", "--dem", "native", "--set", "numerics.t_end=0.12", "--set", "sph.spacing=0.01",
+            "--set", "numerics.output_interval=0.01"]
+    mpirun(2, args, tmp_path / "ref")
+    out = tmp_path / "run"
+    cmd = ["mpirun", "-np", "2", "--oversubscribe", sys.executable, "-m", "coupler.cli", "run", *args,
+           "--no-progress", "--out", str(out)]
+    p = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    ck = out / "settling.checkpoint.h5"
+    deadline = time.time() + 240
+    while True:
+        try:
+            with h5py.File(ck, "r") as f:
+                if f.attrs["frames"] >= 4:
+                    break
+        except (OSError, KeyError):
+            pass
+        assert p.poll() is None and time.time() < deadline
+        time.sleep(0.05)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.communicate()
+    with h5py.File(ck, "r") as f:
+        assert 4 <= f.attrs["frames"] < 12 and f["fluid/x"].shape == (1196, 3)
+    mpirun(2, args + ["--resume", str(out)], out)
+    with h5py.File(tmp_path / "ref" / "settling.h5") as a, h5py.File(out / "settling.h5") as b:
+        assert a["spheres/time"].shape == b["spheres/time"].shape
+        assert np.abs(a["spheres/position"][:] - b["spheres/position"][:]).max() < 1e-4
