@@ -14,9 +14,11 @@ There is no random state to keep: packs are drawn from their seed when the scene
 built. A checkpoint is written to ``<file>.tmp``, flushed and fsynced, then renamed over
 the previous one (``os.replace`` is atomic on POSIX), so a crash or SIGKILL at any moment
 leaves the last complete checkpoint readable. On the native backend a resumed run is
-bitwise identical to an uninterrupted one (same thread count: the SPH pair sums add per-
-thread buffers in a fixed order); the liggghts backend is not checkpointed (its contact
-history lives inside LIGGGHTS).
+bitwise identical to an uninterrupted one (one process, same thread count: the SPH pair
+sums add per-thread buffers in a fixed order). On the liggghts backend the atoms are put
+back and LIGGGHTS' setup rebuilds the forces, so the resumed run agrees to round-off growth;
+its tangential contact history is out of reach, so scenes with ``tangential_friction`` are
+refused there. Under MPI the distributed fluid is gathered to rank 0, which writes.
 """
 from __future__ import annotations
 

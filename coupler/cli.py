@@ -53,9 +53,6 @@ def cmd_run(args) -> int:
             return run_supervised([sys.executable, "-m", "coupler.cli", *sys.argv[1:]] if args.argv is None
                                   else [sys.executable, "-m", "coupler.cli", *args.argv], log_path, deck_path)
     progress = False if args.no_progress else None
-    if args.resume is not None and backend == "liggghts":
-        raise SceneError([("--resume", "the liggghts backend keeps its contact history inside LIGGGHTS and is not "
-                                       "checkpointed; resume runs on --dem native")], source=scene.source)
     result = run_scene(scene, out_dir=args.out, backend_name=backend, progress=progress, resume=args.resume)
     if result.rank != 0:
         return 0

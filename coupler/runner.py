@@ -93,7 +93,7 @@ class _Checkpoints:
         self.parts = parts  # group name -> object with checkpoint_state()/restore_state()
         self.every = scene.output.checkpoint_every
         # under MPI (comm: the distributed fluid's) every rank takes part (the fluid is
-        # gathered), rank 0 writes; the liggghts backend keeps no checkpoint_state
+        # gathered), rank 0 writes
         self.comm = comm
         self.rank = rank
         self.enabled = self.every > 0 and all(hasattr(p, "checkpoint_state") for p in parts.values())
@@ -144,7 +144,7 @@ class _Checkpoints:
         """Restore every part from ``directory``'s checkpoint; returns (frames done, step choice)."""
         from .checkpoint import CheckpointError, checkpoint_path, load
         if not self.enabled:
-            raise CheckpointError("this run keeps no checkpoints (liggghts backend, or output.checkpoint_every = 0)")
+            raise CheckpointError("this run keeps no checkpoints (output.checkpoint_every = 0)")
         groups, attrs = load(checkpoint_path(directory, self.path.name[:-len(".checkpoint.h5")]))
         if attrs.get("scene_toml") != self.toml:
             raise CheckpointError("the scene differs from the one the checkpoint was written by (file or --set "

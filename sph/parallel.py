@@ -79,6 +79,20 @@ def owners(x: np.ndarray, boxes: np.ndarray) -> np.ndarray:
 
 
 @jit
+def outside_box(x, box):
+    """Points not in the half-open box lo <= x < hi: a boolean mask."""
+    out = np.empty(x.shape[0], dtype=np.bool_)
+    for i in range(x.shape[0]):
+        inside = True
+        for k in range(3):
+            if not (box[0, k] <= x[i, k] < box[1, k]):
+                inside = False
+                break
+        out[i] = not inside
+    return out
+
+
+@jit
 def near_box(x, box, width):
     """Points within ``width`` of a box (closed, per axis): a boolean mask."""
     out = np.empty(x.shape[0], dtype=np.bool_)
@@ -127,8 +141,7 @@ class DistributedFluid(FluidSolver):
     def _migrate(self) -> None:
         """Send the particles that left this rank's box to their new owners (only those:
         the others stay in place, in their order)."""
-        box = self.boxes[self.rank]
-        leaving = ~np.all((self.x >= box[0]) & (self.x < box[1]), axis=1)
+        leaving = outside_box(self.x, self.boxes[self.rank])
         out = [None] * self.size
         if leaving.any():
             idx = np.flatnonzero(leaving)
@@ -179,8 +192,9 @@ class DistributedFluid(FluidSolver):
         from mpi4py import MPI
         from . import kernels as K
         t0 = time.perf_counter()
-        u = self.comm.allreduce(float(K.max_speed(self.v, self.n)), op=MPI.MAX)
-        a_max = self.comm.allreduce(float(a_max), op=MPI.MAX)
+        both = np.array([K.max_speed(self.v, self.n), a_max], dtype=float)
+        self.comm.Allreduce(MPI.IN_PLACE, both, op=MPI.MAX)  # one buffer reduction, no pickling
+        u, a_max = float(both[0]), float(both[1])
         self.comm_seconds["reduce"] += time.perf_counter() - t0
         u_max = max(u, self.c_s)
         dt = self.h / u_max
@@ -190,11 +204,13 @@ class DistributedFluid(FluidSolver):
 
     def first_runaway(self, x, v, rho) -> int:
         """The local runaway index, agreed on by all ranks (every rank stops together)."""
+        from mpi4py import MPI
         local = super().first_runaway(x, v, rho)
-        flags = self.comm.allgather(local >= 0)
-        if local < 0 and any(flags):
+        flag = np.array([self.rank if local >= 0 else -1], dtype=np.int64)
+        self.comm.Allreduce(MPI.IN_PLACE, flag, op=MPI.MAX)
+        if local < 0 and flag[0] >= 0:
             from .solver import RunawayError
-            raise RunawayError(f"a fluid particle on rank {flags.index(True)} ran away in step {self.steps + 1} "
+            raise RunawayError(f"a fluid particle on rank {int(flag[0])} ran away in step {self.steps + 1} "
                                f"(t = {self.time:g} s); that rank reports it. The run stops at the last good state.")
         return local
 

@@ -104,6 +104,38 @@ class LiggghtsDEM(DEMBackend):
         self._time += span
         self._state = None
 
+    def checkpoint_state(self) -> dict:
+        """Positions, velocities, spins (gathered by id, collective), time and external load.
+        LIGGGHTS' own contact history (tangential springs) is not reachable from here, so a
+        scene with ``tangential_friction`` cannot be resumed on this backend."""
+        e = self.engine
+        return {"x": e.gather("x", 3), "v": e.gather("v", 3), "omega": e.gather("omega", 3), "time": self._time,
+                "f_ext": self.f_ext, "t_ext": self.t_ext, "dt": self.dt}
+
+    def restore_state(self, d: dict) -> None:
+        """Put the saved atoms back (each rank writes its own, by id) and run LIGGGHTS' setup
+        (``run 0``: atoms re-exchanged, neighbour lists and forces rebuilt). The forces are
+        recomputed from the full-step velocity where the interrupted run had the half-step
+        one, so a resumed run agrees within round-off growth, not bitwise."""
+        from ...checkpoint import CheckpointError
+        if self.scene.plan.has("tangential_friction"):
+            raise CheckpointError("the liggghts backend cannot restore its tangential contact history "
+                                  "(tangential_friction): resume this scene with --dem native")
+        ids = self.engine.local_ids()
+        for name, key in (("x", "x"), ("v", "v"), ("omega", "omega")):
+            if len(ids):
+                self.engine.local_vectors(name)[:, :] = np.asarray(d[key])[ids]
+        self._time = float(d["time"])
+        self.f_ext[:, :] = d["f_ext"]
+        self.t_ext[:, :] = d["t_ext"]
+        if abs(float(d["dt"]) - self.dt) > 1e-12 * self.dt:
+            self.dt = float(d["dt"])
+            self.engine.command(f"timestep {self.dt!r}", "numerics.dt")
+        self.engine.command("run 0", "numerics")
+        self._applied_f[:, :] = 0.0  # run 0 left the couple fix's load out of atom->f
+        self._applied_t[:, :] = 0.0
+        self._state = None
+
     def state(self) -> SphereState:
         if self._state is None:
             e = self.engine

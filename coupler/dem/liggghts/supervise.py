@@ -16,7 +16,7 @@ from pathlib import Path
 from .library import fatal_report
 
 ENV_FLAG = "COUPLER_SUPERVISED"
-HANDLED = (0, 2, 130)  # success, a reported error, Ctrl-C
+HANDLED = (0, 2, 3, 130)  # success, a reported error, a stability guard, Ctrl-C
 
 
 def under_mpi() -> bool:
