@@ -183,6 +183,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command; under mpirun an error on any rank ends every rank (``MPI_Abort``), so
+    that no rank waits forever in a collective the failing one will never join."""
+    from .runner import mpi_world_size
+    if mpi_world_size() <= 1:
+        return _main(argv)
+    try:
+        rc = _main(argv)
+    except BaseException:
+        import traceback
+        traceback.print_exc()
+        rc = 1
+    if rc not in (0, 130):
+        from mpi4py import MPI
+        sys.stderr.flush()
+        MPI.COMM_WORLD.Abort(rc)
+    return rc
+
+
+def _main(argv: list[str] | None = None) -> int:
     from .dem import BackendUnavailable
     from .dem.timestep import UnresolvedContactError
     from .checkpoint import CheckpointError

@@ -114,7 +114,12 @@ class RunWriter:
         self = cls.__new__(cls)
         self.path = Path(path)
         self.xdmf_path = self.path.with_suffix(".xdmf")
-        self.file = h5py.File(self.path, "a")
+        try:
+            self.file = h5py.File(self.path, "a")
+        except OSError as exc:
+            from .checkpoint import CheckpointError
+            raise CheckpointError(f"the output file {self.path} cannot be reopened ({exc}); the checkpoint is "
+                                  "intact: move the file away to resume into a new one") from None
         self.sphere_series = self.contact_series = self.fluid_series = None
         self.n_spheres = self.n_fluid = 0
         f = self.file
@@ -133,6 +138,11 @@ class RunWriter:
         times = None
         for series in (self.sphere_series, self.contact_series, self.fluid_series):
             if series is not None:
+                if series.g["time"].shape[0] < frames:
+                    from .checkpoint import CheckpointError
+                    self.file.close()
+                    raise CheckpointError(f"the output file {self.path} holds {series.g['time'].shape[0]} frames, "
+                                          f"fewer than the checkpoint's {frames}")
                 series.truncate(frames)
                 times = series.g["time"][:]
         self.times = [float(t) for t in times[:frames]] if times is not None else []

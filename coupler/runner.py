@@ -373,7 +373,7 @@ def _rechecker(scene: Scene, backend: DEMBackend, messages: list, log, on_new=No
 def run_dem(scene: Scene, out_dir, backend_name, progress, log, comm, resume=None) -> RunResult:
     """Run a DEM-only scene on a backend."""
     name, choice, backend, rank, log = _start_backend(scene, out_dir, backend_name, log, comm)
-    ck = _Checkpoints(scene, out_dir, {"dem": backend}, rank)
+    ck = _Checkpoints(scene, out_dir, {"dem": backend}, rank, comm=getattr(backend, "comm", None))
     done = 0
     if resume is not None:
         done, choice = ck.resume(resume)
@@ -425,8 +425,8 @@ def run_dem(scene: Scene, out_dir, backend_name, progress, log, comm, resume=Non
 
 def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume=None) -> RunResult:
     """Run a scene with fluid and spheres (see :mod:`coupler.coupling.stepper`). Under MPI
-    the DEM is decomposed by LIGGGHTS; every rank steps the whole fluid (issue 6 will split
-    it) and rank 0 writes."""
+    the fluid is decomposed over the ranks (:mod:`sph.parallel`), LIGGGHTS decomposes the
+    spheres (the native DEM steps them on every rank alike), and rank 0 writes."""
     from .coupling.stepper import CoupledStepper
     name, choice, backend, rank, log = _start_backend(scene, out_dir, backend_name, log, comm)
     fluid = _fluid_solver(scene)

@@ -4,8 +4,10 @@ Every rank builds the scene (all ranks read the same file), cuts the fluid into 
 recursive coordinate bisection (at each level the ranks are halved and the particles split
 at the matching quantile along the longest axis of their bounding box; outer faces are
 open, so every point has exactly one owner) and keeps its own particles. Each force
-evaluation (two per step) first sends every rank the own particles within 2h of its box
-(the halo: position, velocity, density, mass); the halo takes part in the pair sums, the
+evaluation (two per step) first sends every rank the own particles within 2.1h of its box
+(2h and a skin for the predictor's move; wider with mode-B sphere ghosts, whose parent may
+be up to 2h + 2 min(2h, r_s) away) (the halo: position, velocity, density, mass); the halo
+takes part in the pair sums, the
 wall ghosts and the mode-B sphere ghosts as neighbours only, so each rank gets the rates of
 its own particles exactly as one process would, up to summation order. The (P6) step uses
 the global largest speed and acceleration (``allreduce`` MAX), so all ranks take the same
@@ -116,6 +118,13 @@ class DistributedFluid(FluidSolver):
         self.ids = np.arange(self.n, dtype=np.int64)
         self.n_global = self.n
         self.mass0 = float(self.m[0]) if self.n else 0.0  # rho0 s^d, the same for every particle
+        # halo width: 2h, plus a skin for the predictor's move before migration (0.1 h: Mach 0.8
+        # at beta_s = 0.25), plus, with mode-B sphere ghosts, their reach: a ghost 2 delta_w
+        # inside its parent acts within 2h of itself, up to 2h + 2 min(2h, r_s) from the parent
+        self.halo_width = 2.1 * self.h
+        cp = scene.coupling
+        if cp is not None and scene.plan.has("ghosts") and cp.ghost_mode == "B":
+            self.halo_width += 2.0 * min(2.0 * self.h, float(np.max(scene.spheres.radius)))
         self.halo_counts = []  # halo particles received per evaluation (for the benchmark)
         self.comm_seconds = {"halo": 0.0, "migrate": 0.0, "reduce": 0.0}
         self._busy = 0.0  # compute seconds since the last balance check
@@ -166,7 +175,7 @@ class DistributedFluid(FluidSolver):
     def local_particles(self, x, v, rho):
         """Own particles, then the halo from every other rank (within 2h of this box)."""
         t0 = time.perf_counter()
-        width = 2.0 * self.h * (1.0 + 1e-9)
+        width = self.halo_width
         out = [None] * self.size
         for r in range(self.size):
             if r == self.rank:

@@ -92,7 +92,7 @@ class FluidSolver:
 
     # ---------------------------------------------------------------- evaluation
     def _buffers(self, total: int) -> None:
-        if total > self._cap:
+        if total >= self._cap:
             cap = int(total * 1.25) + 16
             self.ex = np.zeros((cap, 3))
             self.ev = np.zeros((cap, 3))
@@ -241,7 +241,8 @@ class FluidSolver:
         speed = float(np.linalg.norm(v1[i]))
         parts = self.force_breakdown(i, x0, v0, r0)
         shown = ", ".join(f"{k} {a:.3g}" for k, a in parts.items()) or "(not evaluated under MPI)"
-        return (f"fluid particle {i} ran away in step {self.steps + 1} (t = {self.time:g} s, dt = {dt:.3g} s): "
+        pid = int(self.ids[i]) if hasattr(self, "ids") else i  # the scene's particle number under MPI too
+        return (f"fluid particle {pid} ran away in step {self.steps + 1} (t = {self.time:g} s, dt = {dt:.3g} s): "
                 f"|u| = {speed:.3g} m/s, above {RUNAWAY_MACH:g} c_s = {RUNAWAY_MACH * self.c_s:.3g} m/s, or non-finite. "
                 f"At the last good state it was at {np.round(x0[i, :self.dim], 6).tolist()} m with |u| = "
                 f"{np.linalg.norm(v0[i]):.3g} m/s and density {r0[i]:.4g} kg/m^3; its acceleration (m/s^2) by "

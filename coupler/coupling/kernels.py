@@ -130,6 +130,8 @@ def solid_forces(x, v, rho, p, m, n, n_all, order, start, nc, lo, size, centre, 
         x0, x1 = _cell_range(centre[j, 0], R, lo, size, nc, 0)
         y0, y1 = _cell_range(centre[j, 1], R, lo, size, nc, 1)
         z0, z1 = (_cell_range(centre[j, 2], R, lo, size, nc, 2) if ndim == 3 else (0, 0))
+        if x0 > x1 or y0 > y1 or z0 > z1:  # the sphere's reach misses the grid
+            continue
         for cz in range(z0, z1 + 1):
             for cy in range(y0, y1 + 1):
                 row = (cz * nc[1] + cy) * nc[0]

@@ -80,7 +80,8 @@ class SolidLoad:
 
     def counters(self) -> dict[str, int]:
         """Interactions counted since the start: MLJ, friction, ghosts made, ghost pairs,
-        particles found inside a sphere (summed over evaluations)."""
+        particles found inside a sphere (summed over evaluations; under MPI this rank's own
+        particles only)."""
         c = self.counts
         return {"evaluations": self.calls, "mlj": int(c[K.C_MLJ]), "friction": int(c[K.C_FRICTION]),
                 "ghosts": int(c[K.C_GHOSTS]), "ghost_pairs": int(c[K.C_GHOST_PAIRS]),

@@ -24,7 +24,8 @@ Modes (``coupling.mode``):
   stages. Stiff contacts (granite: dt_DEM ~ 1e-7 s) throttle the fluid to the DEM's step.
 - **subcycled** (default; as LIGGGHTS couplings run): the SPH step is the largest whole
   number of DEM steps not above dt_P6 (``n_sub = floor(dt_P6 / dt_DEM)``, ``dt = n_sub
-  dt_DEM``), so the DEM step never changes (LIGGGHTS re-runs its setup on every change); when
+  dt_DEM``), so the DEM step stays put (LIGGGHTS re-runs its setup on every change) except
+  for the last step before each output frame, shortened to land on the frame time; when
   dt_DEM >= dt_P6 it is one DEM step of dt_P6, i.e. synchronous.
 
 Wall-clock time is split into ``sph`` (the fluid step without the fluid-solid kernel),
@@ -81,19 +82,21 @@ class CoupledStepper:
 
     @staticmethod
     def mlj_step(scene: Scene) -> float:
-        """**[choice]** A stiffness bound added to (P6): ``dt <= 2 beta_s sqrt(m / kappa)``,
+        """**[choice]** A stiffness bound added to (P6): ``dt <= beta_s sqrt(m / kappa)``,
         kappa = 4 k delta_w0^3 / (delta_w0 + r_s)^4 the MLJ force's slope at the sphere
         surface (per particle mass m). (P6) bounds the acceleration but not the stiffness: a
         stiff calibration (y_eq -> 1, k ~ (1 - y_eq)^-4) otherwise makes the particles held at
         the surface oscillate unstably (measured: buoyancy at s = 1 cm, y_eq = 0.84, mode B).
-        The leapfrog limit is 2 sqrt(m/kappa); with beta_s = 0.25 this keeps a factor 4."""
+        The step is the explicit midpoint method, which amplifies an undamped oscillation by
+        sqrt(1 + z^4/4) a step (z = omega dt): at beta_s = 0.25 (z = 0.25) that is 1.2 % a
+        period, which the artificial viscosity more than removes (at z = 0.5, 11 %)."""
         cp, fl = scene.coupling, scene.fluid
         if not scene.plan.has("mlj") or fl is None:
             return math.inf
         r_s = np.asarray(scene.spheres.radius, dtype=float)
         kappa = 4.0 * cp.k * cp.delta_w0 ** 3 / (cp.delta_w0 + r_s) ** 4
         kmax = float(kappa.max())
-        return 2.0 * fl.beta_s * math.sqrt(float(fl.mass.min()) / kmax) if kmax > 0 else math.inf
+        return fl.beta_s * math.sqrt(float(fl.mass.min()) / kmax) if kmax > 0 else math.inf
 
     def _rule(self, dt_p6: float) -> float:
         dt_p6 = min(dt_p6, self.dt_mlj)
