@@ -66,7 +66,8 @@ case "$cmd" in
     setup) setup ;;
     run)
         setup
-        if [ $# -eq 0 ]; then set -- settling --dem auto; fi
+        # no scene (nothing, or options only): the main job, the coupled settling scene
+        if [ $# -eq 0 ] || [ "${1#-}" != "$1" ]; then set -- settling --dem auto "$@"; fi
         exec $PYTHON -m coupler.cli run "$@" ;;
     test)
         setup
