@@ -355,6 +355,14 @@ def _start_backend(scene: Scene, out_dir, backend_name, log, comm):
     return name, choice, backend, rank, log
 
 
+def _finish(backend: DEMBackend, start: float, **fields) -> RunResult:
+    """The result of a run with a DEM backend (its final state read, then the backend closed)."""
+    wall = time.perf_counter() - start
+    final = backend.state()
+    backend.close()
+    return RunResult(wall_seconds=wall, final=final, **fields)
+
+
 def _rechecker(scene: Scene, backend: DEMBackend, messages: list, log, on_new=None):
     """Re-check the step against the closing speeds met since the last frame."""
     def recheck(choice: StepChoice) -> StepChoice:
@@ -416,11 +424,7 @@ def run_dem(scene: Scene, out_dir, backend_name, progress, log, comm, resume=Non
     finally:
         if writer is not None:
             writer.close()
-    wall = time.perf_counter() - start
-    final = backend.state()
-    backend.close()
-    return RunResult(output=path, steps=steps[0], step=choice, wall_seconds=wall, final=final,
-                     messages=tuple(messages), rank=rank)
+    return _finish(backend, start, output=path, steps=steps[0], step=choice, messages=tuple(messages), rank=rank)
 
 
 def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume=None) -> RunResult:
@@ -486,8 +490,5 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
     finally:
         if writer is not None:
             writer.close()
-    wall = time.perf_counter() - start
-    final = backend.state()
-    backend.close()
-    return RunResult(output=path, steps=stepper.steps, step=choice, wall_seconds=wall, final=final,
-                     messages=tuple(messages), rank=rank, coupled=stepper)
+    return _finish(backend, start, output=path, steps=stepper.steps, step=choice, messages=tuple(messages),
+                   rank=rank, coupled=stepper)

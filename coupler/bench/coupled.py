@@ -10,14 +10,13 @@ substeps) and ``exchange`` (sphere state read, midpoint prediction, load hand-ov
 """
 from __future__ import annotations
 
-import json
 import resource
 import time
-from pathlib import Path
 
 import numpy as np
 
 from ..scene import build_scene
+from . import write_json
 
 WIDTH, DEPTH, R_S = 1.0, 0.5, 0.015
 
@@ -78,8 +77,5 @@ def main(sizes: list[int], steps: int, json_path: str | None) -> int:
         print(f"{r['backend']:>9} {r['fluid_particles']:7d} {r['spheres']:7d} {r['dem_substeps_per_step']:7.1f} "
               f"{r['ms_per_step']:8.2f} {r['sph_ms']:7.2f} {r['solid_ms']:8.3f} {r['dem_ms']:7.3f} "
               f"{r['exchange_ms']:7.3f} {100 * r['exchange_share']:10.2f} {r['peak_rss_MiB']:8.1f}")
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps({"rows": rows}, indent=1))
-        print(f"\nwrote {json_path}")
+    write_json(json_path, {"rows": rows})
     return 0

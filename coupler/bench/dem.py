@@ -19,15 +19,14 @@ runs LIGGGHTS' variants (``force_velocity = "half_step"``, ``tangential_model =
 """
 from __future__ import annotations
 
-import json
 import resource
 import time
-from pathlib import Path
 
 import numpy as np
 
 from ..effects import REGISTRY, Effect
 from ..scene import build_scene
+from . import write_json
 
 ALL = ["gravity", "hertz", "damping", "tangential_friction", "rotation", "walls"]
 
@@ -155,10 +154,6 @@ def main(sizes: list[int], steps: int, json_path: str | None) -> int:
     print(f"\nstep cost by effect ({sizes[0]} spheres, native):")
     for row in eff:
         print(f"  {row['effects']:<44} {row['ms_per_step']:8.3f} ms/step")
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        with open(json_path, "w") as fh:
-            json.dump({"sizes": results, "native_over_liggghts": ratios, "exchange": exchange, "registry": reg,
-                       "per_effect": eff}, fh, indent=1)
-        print(f"\nwrote {json_path}")
+    write_json(json_path, {"sizes": results, "native_over_liggghts": ratios, "exchange": exchange, "registry": reg,
+                           "per_effect": eff})
     return 0

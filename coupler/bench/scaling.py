@@ -15,7 +15,8 @@ import os
 import subprocess
 import sys
 import time
-from pathlib import Path
+
+from . import write_json
 
 A = 0.05715
 
@@ -96,10 +97,7 @@ def main(particles: int, steps: int, ranks: int, json_path: str | None) -> int:
                               f"{q.get('migrate_s', 0):.2f} / {q.get('reduce_s', 0):.2f}" for q in r["per_rank"])
         print(f"{r['case']:>10} {r['particles']:9d} {r['ranks']:5d} {r['threads']:7d} {r['ms_per_step']:9.2f} "
               f"{r['speedup']:8.2f}  {ranks_txt}")
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps({"rows": rows}, indent=1))
-        print(f"\nwrote {json_path}")
+    write_json(json_path, {"rows": rows})
     return 0
 
 

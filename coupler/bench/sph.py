@@ -8,15 +8,14 @@ directions, both evaluations, ghosts included), ms per step, and peak resident m
 """
 from __future__ import annotations
 
-import json
 import resource
 import time
-from pathlib import Path
 
 import numba
 import numpy as np
 
 from ..scene import load_scene
+from . import write_json
 
 A = 0.05715
 
@@ -62,8 +61,5 @@ def main(sizes: list[int], steps: int, json_path: str | None, threads: list[int]
     for r in rows:
         print(f"{r['particles']:10d} {r['threads']:7d} {r['ms_per_step']:9.2f} {r['particle_steps_per_s'] / 1e6:19.3f} "
               f"{r['pairs_per_s'] / 1e6:10.1f} {r['pairs_per_particle']:14.1f} {r['peak_rss_MiB']:12.1f}")
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps({"rows": rows}, indent=1))
-        print(f"\nwrote {json_path}")
+    write_json(json_path, {"rows": rows})
     return 0
