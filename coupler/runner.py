@@ -355,6 +355,18 @@ def _start_backend(scene: Scene, out_dir, backend_name, log, comm):
     return name, choice, backend, rank, log
 
 
+def _resume(ck: _Checkpoints, resume, choice: StepChoice, log) -> tuple[int, StepChoice, list[str]]:
+    """Frames done and the step choice (from the checkpoint when resuming), and the step
+    message, logged."""
+    done = 0
+    if resume is not None:
+        done, choice = ck.resume(resume)
+    messages = [choice.message] if choice.message else []
+    for m in messages:
+        log(m)
+    return done, choice, messages
+
+
 def _finish(backend: DEMBackend, start: float, **fields) -> RunResult:
     """The result of a run with a DEM backend (its final state read, then the backend closed)."""
     wall = time.perf_counter() - start
@@ -382,12 +394,7 @@ def run_dem(scene: Scene, out_dir, backend_name, progress, log, comm, resume=Non
     """Run a DEM-only scene on a backend."""
     name, choice, backend, rank, log = _start_backend(scene, out_dir, backend_name, log, comm)
     ck = _Checkpoints(scene, out_dir, {"dem": backend}, rank, comm=getattr(backend, "comm", None))
-    done = 0
-    if resume is not None:
-        done, choice = ck.resume(resume)
-    messages = [choice.message] if choice.message else []
-    for m in messages:
-        log(m)
+    done, choice, messages = _resume(ck, resume, choice, log)
     steps = [0]
     writer = path = None
     # state() and contact_stats() gather over all ranks (collective): every rank calls them
@@ -442,12 +449,7 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
     stepper = CoupledStepper(scene, backend, choice.dt, fluid=fluid)
     ck = _Checkpoints(scene, out_dir, {"dem": backend, "fluid": stepper.fluid, "stepper": stepper}, rank,
                       comm=getattr(fluid, "comm", None))
-    done = 0
-    if resume is not None:
-        done, choice = ck.resume(resume)
-    messages = [choice.message] if choice.message else []
-    for m in messages:
-        log(m)
+    done, choice, messages = _resume(ck, resume, choice, log)
     fl = stepper.fluid
     writer = path = None
     st = backend.state()

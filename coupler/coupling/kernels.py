@@ -67,6 +67,18 @@ def _ghost_dropped(gx, gy, gz, j, centre, radius, wall_p, wall_n):
 
 
 @jit
+def _react(f_s, t_s, j, rx, ry, rz, fx, fy, fz):
+    """Sphere j takes the opposite of the force (fx, fy, fz) on a fluid particle at lever
+    arm (rx, ry, rz) from its centre: force -F, torque (r x -F)."""
+    f_s[j, 0] -= fx
+    f_s[j, 1] -= fy
+    f_s[j, 2] -= fz
+    t_s[j, 0] -= ry * fz - rz * fy
+    t_s[j, 1] -= rz * fx - rx * fz
+    t_s[j, 2] -= rx * fy - ry * fx
+
+
+@jit
 def _pair(xb, yb, zb, ub, vb, wb, rhob, prb, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, par, flags, table, out):
     """The SPH pair terms of real particle b with a ghost g (SPEC P2, P3 and Monaghan AV):
     writes b's acceleration (out[0:3]) and density-rate sum term (out[3], to be multiplied
@@ -215,12 +227,7 @@ def solid_forces(x, v, rho, p, m, n, n_all, order, start, nc, lo, size, centre, 
                         acc[a, 0] += fx / m[a]
                         acc[a, 1] += fy / m[a]
                         acc[a, 2] += fz / m[a]
-                        f_s[j, 0] -= fx
-                        f_s[j, 1] -= fy
-                        f_s[j, 2] -= fz
-                        t_s[j, 0] -= ry * fz - rz * fy
-                        t_s[j, 1] -= rz * fx - rx * fz
-                        t_s[j, 2] -= rx * fy - ry * fx
+                        _react(f_s, t_s, j, rx, ry, rz, fx, fy, fz)
 
 
 @jit
@@ -252,9 +259,4 @@ def _layer_ghost(j, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, ex, ey, ez, x, v, rh
                 acc[b, 2] += out[2]
                 drho[b] += rho[b] * out[3]
                 fx, fy, fz = m[b] * out[0], m[b] * out[1], m[b] * out[2]
-                f_s[j, 0] -= fx
-                f_s[j, 1] -= fy
-                f_s[j, 2] -= fz
-                t_s[j, 0] -= by * fz - bz * fy
-                t_s[j, 1] -= bz * fx - bx * fz
-                t_s[j, 2] -= bx * fy - by * fx
+                _react(f_s, t_s, j, bx, by, bz, fx, fy, fz)
