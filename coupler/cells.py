@@ -20,12 +20,24 @@ def cell_grid(x, n, cell, dim, max_cells):
     for k in range(3):
         lo[k] = x[0, k]
         hi[k] = x[0, k]
-    for i in range(n):
-        for k in range(3):
-            if x[i, k] < lo[k]:
-                lo[k] = x[i, k]
-            if x[i, k] > hi[k]:
-                hi[k] = x[i, k]
+    extend_box(x, n, lo, hi)
+    return grid_of_box(lo, hi, cell, dim, max_cells)
+
+
+@jit
+def extend_box(x, n, lo, hi):
+    """Grow the box [lo, hi] (3,) in place to hold the first n positions."""
+    lx, ly, lz, hx, hy, hz = lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
+    for i in range(n):  # branch-free min/max on scalars: vectorises
+        lx, hx = min(lx, x[i, 0]), max(hx, x[i, 0])
+        ly, hy = min(ly, x[i, 1]), max(hy, x[i, 1])
+        lz, hz = min(lz, x[i, 2]), max(hz, x[i, 2])
+    lo[0], lo[1], lo[2], hi[0], hi[1], hi[2] = lx, ly, lz, hx, hy, hz
+
+
+@jit
+def grid_of_box(lo, hi, cell, dim, max_cells):
+    """The grid of :func:`cell_grid` over the box [lo, hi]: (lo, nc, size, total)."""
     ndim = 3 if dim == 3 else 2
     size = cell
     while True:

@@ -26,13 +26,13 @@ import math
 import numba
 import numpy as np
 
-from coupler._numba import jit
-from coupler.cells import cell_grid
+from coupler._numba import jit, jit_inline, jit_par
+from coupler.cells import extend_box, grid_of_box
 from .kernel import TABLE_SCALE
 
-jit_par = numba.njit(cache=True, nogil=True, parallel=True, fastmath=False)
 # the pair loop: contractions and reassociation allowed (no NaN/inf tricks are relied on)
-jit_fast = numba.njit(cache=True, nogil=True, parallel=True, fastmath={"contract", "reassoc", "nsz", "arcp"})
+jit_fast = numba.njit(cache=True, nogil=True, parallel=True, error_model="numpy",
+                      fastmath={"contract", "reassoc", "nsz", "arcp"})
 
 
 @jit
@@ -42,37 +42,165 @@ def cell_sort(x, n, cell, dim):
     Returns (order, cell_start, nc, lo, size): particle indices sorted by cell, start
     offsets per cell (ncells + 1), cells per axis (3,), the grid origin (3,), and the cell
     size actually used (grown for sparse sets, so memory stays O(N))."""
+    return cell_sort_two(x, n, x, 0, cell, dim)
+
+
+@jit_par
+def _cell_ids(x, n, gx, ng, lo, nc, size, ndim, cid):
+    for i in numba.prange(n + ng):
+        if i < n:
+            px, py, pz = x[i, 0], x[i, 1], x[i, 2]
+        else:
+            px, py, pz = gx[i - n, 0], gx[i - n, 1], gx[i - n, 2]
+        cx = min(int((px - lo[0]) / size), nc[0] - 1)
+        cy = min(int((py - lo[1]) / size), nc[1] - 1)
+        cz = min(int((pz - lo[2]) / size), nc[2] - 1) if ndim == 3 else 0
+        cid[i] = (cz * nc[1] + cy) * nc[0] + cx
+
+
+@jit
+def cell_sort_two(x, n, gx, ng, cell, dim):
+    """:func:`cell_sort` of the first n positions of x followed by the first ng of gx (the
+    wall ghosts): index i >= n in ``order`` is ghost i - n."""
     ndim = 3 if dim == 3 else 2
-    lo, nc, size, total = cell_grid(x, n, cell, dim, 8.0 * n + 64.0)
-    cid = np.empty(n, dtype=np.int64)
+    lo = np.empty(3)
+    hi = np.empty(3)
+    first = x if n > 0 else gx
+    for k in range(3):
+        lo[k] = first[0, k]
+        hi[k] = first[0, k]
+    extend_box(x, n, lo, hi)
+    extend_box(gx, ng, lo, hi)
+    total_n = n + ng
+    lo, nc, size, total = grid_of_box(lo, hi, cell, dim, 8.0 * total_n + 64.0)
+    cid = np.empty(total_n, dtype=np.int64)
+    _cell_ids(x, n, gx, ng, lo, nc, size, ndim, cid)
     start = np.zeros(total + 1, dtype=np.int64)
-    for i in range(n):
-        cx = min(int((x[i, 0] - lo[0]) / size), nc[0] - 1)
-        cy = min(int((x[i, 1] - lo[1]) / size), nc[1] - 1)
-        cz = min(int((x[i, 2] - lo[2]) / size), nc[2] - 1) if ndim == 3 else 0
-        c = (cz * nc[1] + cy) * nc[0] + cx
-        cid[i] = c
-        start[c + 1] += 1
+    for i in range(total_n):
+        start[cid[i] + 1] += 1
     for c in range(total):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
-    order = np.empty(n, dtype=np.int64)
-    for i in range(n):
+    order = np.empty(total_n, dtype=np.int64)
+    for i in range(total_n):
         order[fill[cid[i]]] = i
         fill[cid[i]] += 1
     return order, start, nc, lo, size
 
 
-@jit
+@jit_inline
 def _dot_wall(px, py, pz, wall_p, wall_n, k):
     return (px - wall_p[k, 0]) * wall_n[k, 0] + (py - wall_p[k, 1]) * wall_n[k, 1] + (pz - wall_p[k, 2]) * wall_n[k, 2]
 
 
+@jit_inline
+def _near_a_wall(x, i, wall_p, wall_n, reach):
+    """Whether particle i lies within reach of a wall, on its fluid side (a quick test
+    before the call to :func:`_ghosts_of`, which most particles do not need)."""
+    for k in range(wall_p.shape[0]):
+        d = _dot_wall(x[i, 0], x[i, 1], x[i, 2], wall_p, wall_n, k)
+        if 0.0 < d < reach:
+            return True
+    return False
+
+
+@jit_inline
+def _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rho0, inv_b, no_slip, near, write, g, out_x,
+               out_v, out_rho, out_p, out_m):
+    """The mirror ghosts of particle i (see :func:`wall_ghosts`), written from slot g
+    on when ``write``; returns how many it has. ``near``: scratch of at least 16 ints;
+    ``inv_b``: 1/B (a division here, with its zero check, measured 6x slower for the loop)."""
+    nw = wall_p.shape[0]
+    cnt = 0
+    for k in range(nw):
+        d = _dot_wall(x[i, 0], x[i, 1], x[i, 2], wall_p, wall_n, k)
+        if 0.0 < d < reach and cnt < 16:
+            near[cnt] = k
+            cnt += 1
+    if cnt == 0:
+        return 0
+    made = 0
+    for mask in range(1, 1 << cnt):
+        ok = True
+        for a in range(cnt):
+            if not (mask >> a) & 1:
+                continue
+            for b in range(a + 1, cnt):
+                if (mask >> b) & 1:
+                    ka, kb = near[a], near[b]
+                    c = (wall_n[ka, 0] * wall_n[kb, 0] + wall_n[ka, 1] * wall_n[kb, 1]
+                         + wall_n[ka, 2] * wall_n[kb, 2])
+                    if abs(c) > 1e-9:
+                        ok = False
+        if not ok:
+            continue
+        gx, gy, gz = x[i, 0], x[i, 1], x[i, 2]
+        vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+        for a in range(cnt):
+            if not (mask >> a) & 1:
+                continue
+            k = near[a]
+            nx, ny, nz = wall_n[k, 0], wall_n[k, 1], wall_n[k, 2]
+            dk = _dot_wall(gx, gy, gz, wall_p, wall_n, k)
+            gx -= 2.0 * dk * nx
+            gy -= 2.0 * dk * ny
+            gz -= 2.0 * dk * nz
+            vn = vx * nx + vy * ny + vz * nz
+            vx -= 2.0 * vn * nx
+            vy -= 2.0 * vn * ny
+            vz -= 2.0 * vn * nz
+        inside = True
+        for k in range(nw):
+            if _dot_wall(gx, gy, gz, wall_p, wall_n, k) <= 0.0:
+                inside = False
+                break
+        if inside:
+            continue
+        if write:
+            q = g + made
+            if no_slip:  # tangential reversed too: the ghost moves against its parent
+                vx, vy, vz = -v[i, 0], -v[i, 1], -v[i, 2]
+            out_x[q, 0], out_x[q, 1], out_x[q, 2] = gx, gy, gz
+            out_v[q, 0], out_v[q, 1], out_v[q, 2] = vx, vy, vz
+            pg = p[i]
+            if hydro:
+                pg += rho[i] * (grav[0] * (gx - x[i, 0]) + grav[1] * (gy - x[i, 1]) + grav[2] * (gz - x[i, 2]))
+            out_p[q] = pg
+            ratio = 1.0 + pg * inv_b
+            out_rho[q] = rho0 * ratio ** (1.0 / 7.0) if ratio > 0.0 else rho[i]
+            out_m[q] = m[i]
+        made += 1
+    return made
+
+
+@jit_par
+def near_walls(x, n, wall_p, wall_n, reach, flag):
+    """flag[i] = 1 for the particles (of the first n) within reach of a wall on its fluid
+    side, the only ones that get ghosts; else 0."""
+    for i in numba.prange(n):
+        flag[i] = 1 if _near_a_wall(x, i, wall_p, wall_n, reach) else 0
+
+
 @jit
-def wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho0, B, no_slip, write, out_x, out_v,
+def count_wall_ghosts(parents, x, wall_p, wall_n, reach):
+    """How many ghosts :func:`wall_ghosts` makes for ``parents``. (Counting and writing are
+    two functions so that ``write`` is a constant in each: one function with a run-time
+    flag measured 7x slower at counting.)"""
+    near = np.empty(16, dtype=np.int64)
+    unused = np.zeros(1)
+    g = 0
+    for i in parents:
+        g += _ghosts_of(i, x, x, unused, unused, unused, wall_p, wall_n, reach, unused, False, 1.0, 1.0, False, near,
+                        False, g, x, x, unused, unused, unused)
+    return g
+
+
+@jit
+def wall_ghosts(parents, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rho0, B, no_slip, out_x, out_v,
                 out_rho, out_p, out_m):
-    """Mirror ghosts of the n real particles across the plane walls; with ``write`` False
-    only count them. Returns the total (real + ghosts); ghosts go after the real particles.
+    """Write the mirror ghosts of the particles ``parents`` (from :func:`near_walls`) across
+    the plane walls into out_*, in the order of their parents (:func:`count_wall_ghosts`
+    counts them first); returns their number.
 
     A particle within ``reach`` of k walls (on their fluid side) gets one ghost per
     non-empty subset of those walls that are mutually perpendicular (2^k - 1 for a 3D box
@@ -82,104 +210,71 @@ def wall_ghosts(x, v, rho, p, m, n, wall_p, wall_n, reach, grav, hydro, rho0, B,
     and velocity mirrored (normal component reversed; with ``no_slip`` the whole velocity
     reversed), same mass, pressure ``p + rho g.(x' - x)`` when ``hydro`` (hydrostatic
     correction) else p, density from the inverse Tait law."""
-    nw = wall_p.shape[0]
-    g = n
-    near = np.empty(max(nw, 1), dtype=np.int64)
-    for i in range(n):
-        cnt = 0
-        for k in range(nw):
-            d = _dot_wall(x[i, 0], x[i, 1], x[i, 2], wall_p, wall_n, k)
-            if 0.0 < d < reach and cnt < 16:
-                near[cnt] = k
-                cnt += 1
-        for mask in range(1, 1 << cnt):
-            ok = True
-            for a in range(cnt):
-                if not (mask >> a) & 1:
-                    continue
-                for b in range(a + 1, cnt):
-                    if (mask >> b) & 1:
-                        ka, kb = near[a], near[b]
-                        c = (wall_n[ka, 0] * wall_n[kb, 0] + wall_n[ka, 1] * wall_n[kb, 1]
-                             + wall_n[ka, 2] * wall_n[kb, 2])
-                        if abs(c) > 1e-9:
-                            ok = False
-            if not ok:
-                continue
-            gx, gy, gz = x[i, 0], x[i, 1], x[i, 2]
-            vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
-            for a in range(cnt):
-                if not (mask >> a) & 1:
-                    continue
-                k = near[a]
-                nx, ny, nz = wall_n[k, 0], wall_n[k, 1], wall_n[k, 2]
-                dk = _dot_wall(gx, gy, gz, wall_p, wall_n, k)
-                gx -= 2.0 * dk * nx
-                gy -= 2.0 * dk * ny
-                gz -= 2.0 * dk * nz
-                vn = vx * nx + vy * ny + vz * nz
-                vx -= 2.0 * vn * nx
-                vy -= 2.0 * vn * ny
-                vz -= 2.0 * vn * nz
-            inside = True
-            for k in range(nw):
-                if _dot_wall(gx, gy, gz, wall_p, wall_n, k) <= 0.0:
-                    inside = False
-                    break
-            if inside:
-                continue
-            if write:
-                if no_slip:  # tangential reversed too: the ghost moves against its parent
-                    vx, vy, vz = -v[i, 0], -v[i, 1], -v[i, 2]
-                out_x[g, 0], out_x[g, 1], out_x[g, 2] = gx, gy, gz
-                out_v[g, 0], out_v[g, 1], out_v[g, 2] = vx, vy, vz
-                pg = p[i]
-                if hydro:
-                    pg += rho[i] * (grav[0] * (gx - x[i, 0]) + grav[1] * (gy - x[i, 1]) + grav[2] * (gz - x[i, 2]))
-                out_p[g] = pg
-                ratio = 1.0 + pg / B
-                out_rho[g] = rho0 * ratio ** (1.0 / 7.0) if ratio > 0.0 else rho[i]
-                out_m[g] = m[i]
-            g += 1
+    near = np.empty(16, dtype=np.int64)
+    inv_b = 1.0 / B
+    g = 0
+    for i in parents:
+        g += _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rho0, inv_b, no_slip, near, True, g,
+                        out_x, out_v, out_rho, out_p, out_m)
     return g
 
 
 @jit_par
-def gather_sorted(order, n_all, x, v, rho, p, m, xs, vs, rhos, prs, mrs, ms):
-    """Copy particles into cell order (so each cell's particles are contiguous in memory)
-    with the per-particle factors p/rho^2 and m/rho."""
-    for q in numba.prange(n_all):
+def gather_sorted(order, n_all, x, v, rho, m, gx, gv, grho, gp, gm, rho0, B, xs, vs, rhos, prs, mrs, ms):
+    """Copy the n_all particles (x, ...) and the wall ghosts (gx, ...: index order[q] - n_all)
+    into cell order, so each cell's particles are contiguous in memory, with the
+    per-particle factors p/rho^2 (Tait pressure of the particles, the ghosts' own p) and m/rho."""
+    for q in numba.prange(order.shape[0]):
         b = order[q]
-        for k in range(3):
-            xs[q, k] = x[b, k]
-            vs[q, k] = v[b, k]
-        rhos[q] = rho[b]
-        prs[q] = p[b] / (rho[b] * rho[b])
-        mrs[q] = m[b] / rho[b]
-        ms[q] = m[b]
+        if b < n_all:
+            for k in range(3):
+                xs[q, k] = x[b, k]
+                vs[q, k] = v[b, k]
+            r = rho[b]
+            y = r / rho0
+            y2 = y * y
+            pb = B * (y2 * y2 * y2 * y - 1.0)
+            mb = m[b]
+        else:
+            b -= n_all
+            for k in range(3):
+                xs[q, k] = gx[b, k]
+                vs[q, k] = gv[b, k]
+            r = grho[b]
+            pb = gp[b]
+            mb = gm[b]
+        rhos[q] = r
+        prs[q] = pb / (r * r)
+        mrs[q] = mb / r
+        ms[q] = mb
 
 
-@jit
-def wall_repulsion(x, m, n, wall_p, wall_n, d0, k_force, acc):
-    """Plane MLJ (SPEC section 3, r_s -> infinity): a particle at distance d < d0 from a
+@jit_par
+def external_forces(x, m, n, wall_p, wall_n, d0, k_force, repulsion, g, acc, chunk_max):
+    """Add the body force g and, with ``repulsion``, the plane MLJ (SPEC section 3,
+    r_s -> infinity) to acc of the first n particles: a particle at distance d < d0 from a
     wall gets ``k ((d0 - d)/d0)^4`` along the wall's normal, capped at d = -d0 (16 k) beyond
-    the wall. Adds the acceleration to acc; returns the largest such acceleration."""
-    nw = wall_p.shape[0]
-    amax = 0.0
-    for i in range(n):
-        for k in range(nw):
-            d = ((x[i, 0] - wall_p[k, 0]) * wall_n[k, 0] + (x[i, 1] - wall_p[k, 1]) * wall_n[k, 1]
-                 + (x[i, 2] - wall_p[k, 2]) * wall_n[k, 2])
-            if d >= d0:
-                continue
-            s = (d0 - max(d, -d0)) / d0
-            a = k_force * s * s * s * s / m[i]
-            acc[i, 0] += a * wall_n[k, 0]
-            acc[i, 1] += a * wall_n[k, 1]
-            acc[i, 2] += a * wall_n[k, 2]
-            if a > amax:
-                amax = a
-    return amax
+    the wall. Returns the largest |acc| (m/s^2) afterwards; ``chunk_max``: one slot per chunk."""
+    nw = wall_p.shape[0] if repulsion else 0
+    chunks = chunk_max.shape[0]
+    for t in numba.prange(chunks):
+        best = 0.0
+        for i in range(t * n // chunks, (t + 1) * n // chunks):
+            ax, ay, az = acc[i, 0] + g[0], acc[i, 1] + g[1], acc[i, 2] + g[2]
+            for k in range(nw):
+                d = ((x[i, 0] - wall_p[k, 0]) * wall_n[k, 0] + (x[i, 1] - wall_p[k, 1]) * wall_n[k, 1]
+                     + (x[i, 2] - wall_p[k, 2]) * wall_n[k, 2])
+                if d >= d0:
+                    continue
+                s = (d0 - max(d, -d0)) / d0
+                a = k_force * s * s * s * s / m[i]
+                ax += a * wall_n[k, 0]
+                ay += a * wall_n[k, 1]
+                az += a * wall_n[k, 2]
+            acc[i, 0], acc[i, 1], acc[i, 2] = ax, ay, az
+            best = max(best, ax * ax + ay * ay + az * az)
+        chunk_max[t] = best
+    return math.sqrt(chunk_max.max())
 
 
 @jit
@@ -208,133 +303,170 @@ def chunk_bounds(start, n_all, chunks):
     return out
 
 
-@jit_fast
-def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta,
-                   c_s, use_av, table, bounds, buf, acc, drho):
-    """The pair sums of the module doc over particles in cell order (``gather_sorted``), each
-    pair computed once and added to both particles (half the pair work); results go to the
-    real particles (order[q] < n_real) at their original index. Thread t walks the cells ``bounds[t]:bounds[t+1]`` and
-    writes only to ``buf[t]`` (N x 4: acceleration, density rate), so threads never write
-    the same memory; the buffers are summed at the end. For a cell, the pairs are those
-    with the particles after it in its own cell and the next cell of its row, then the three
-    cells of the next row (2D), or of the next row and of the three rows of the next plane
-    (3D): every neighbouring cell pair exactly once."""
-    chunks = bounds.shape[0] - 1
-    ndim = 3 if dim == 3 else 2
-    h2 = h * h
-    # the cut-off includes pairs at 2h up to round-off: on a lattice with h = 1.5 s the
-    # neighbours at exactly 3 s (where the gradient is 8 % of its peak) come in symmetric
-    # pairs whose computed distances differ in the last bit; taking both keeps the sum
-    # symmetric (the table has a guard entry past q^2 = 4)
-    cut2 = 4.0 * h2 * (1.0 + 1e-9)
-    scale = TABLE_SCALE / h2
-    eps = 0.01 * h2
-    for t in numba.prange(chunks):
-        for q in range(n_all):
-            buf[t, q, 0] = 0.0
-            buf[t, q, 1] = 0.0
-            buf[t, q, 2] = 0.0
-            buf[t, q, 3] = 0.0
-        for c in range(bounds[t], bounds[t + 1]):
-            cx = c % nc[0]
-            cy = (c // nc[0]) % nc[1]
-            cz = c // (nc[0] * nc[1])
-            for a in range(start[c], start[c + 1]):
-                ra = order[a] < n_real
-                xa, ya, za = xs[a, 0], xs[a, 1], xs[a, 2]
-                vxa, vya, vza = vs[a, 0], vs[a, 1], vs[a, 2]
-                pra = prs[a]
-                rhoa = rhos[a]
-                ax = 0.0
-                ay = 0.0
-                az = 0.0
-                dr = 0.0
-                # ranges: (same row, forward), next row (3 cells), and in 3D the next plane
-                nranges = 2 if ndim == 2 else 5
-                for rr in range(nranges):
-                    if rr == 0:
-                        b0 = a + 1
-                        b1 = start[c + 1 + (1 if cx + 1 < nc[0] else 0)]
-                    else:
-                        if rr == 1:
-                            yy, zz = cy + 1, cz
+def _pair_sums_kernel(three_d: bool):
+    """The pair-sum kernel compiled for 2D (z terms left out: 12 % faster measured) or 3D;
+    ``three_d`` is a compile-time constant of the closure, so each is one specialisation."""
+
+    @jit_fast
+    def pair_sums(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta,
+                  c_s, use_av, table, bounds, buf, acc, drho):
+        """The kernel of :func:`pair_sums_half` for one dimension."""
+        chunks = bounds.shape[0] - 1
+        h2 = h * h
+        # the cut-off includes pairs at 2h up to round-off: on a lattice with h = 1.5 s the
+        # neighbours at exactly 3 s (where the gradient is 8 % of its peak) come in symmetric
+        # pairs whose computed distances differ in the last bit; taking both keeps the sum
+        # symmetric (the table has a guard entry past q^2 = 4)
+        cut2 = 4.0 * h2 * (1.0 + 1e-9)
+        scale = TABLE_SCALE / h2
+        eps = 0.01 * h2
+        # Pi_ab rho_ab = -alpha c_s mu + beta mu^2 with mu = h w / (r^2 + eps), w = min(u_ab.r_ab, 0)
+        #             = w (av_b w - av_a (r^2 + eps)) / (r^2 + eps)^2
+        av_a = alpha * c_s * h if use_av else 0.0
+        av_b = beta * h2 if use_av else 0.0
+        for t in numba.prange(chunks):
+            cap = 1024
+            lst = np.empty(cap, dtype=np.int64)
+            for q in range(n_all):
+                buf[t, q, 0] = 0.0
+                buf[t, q, 1] = 0.0
+                buf[t, q, 2] = 0.0
+                buf[t, q, 3] = 0.0
+            for c in range(bounds[t], bounds[t + 1]):
+                cx = c % nc[0]
+                cy = (c // nc[0]) % nc[1]
+                cz = c // (nc[0] * nc[1])
+                for a in range(start[c], start[c + 1]):
+                    ra = order[a] < n_real
+                    xa, ya, za = xs[a, 0], xs[a, 1], xs[a, 2]
+                    dz = 0.0
+                    # pass 1: candidates within 2h, compacted without a branch
+                    k = 0
+                    # ranges: (same row, forward), next row (3 cells), and in 3D the next plane
+                    nranges = 5 if three_d else 2
+                    for rr in range(nranges):
+                        if rr == 0:
+                            b0 = a + 1
+                            b1 = start[c + 1 + (1 if cx + 1 < nc[0] else 0)]
                         else:
-                            yy, zz = cy + rr - 3, cz + 1  # rows y-1, y, y+1 of plane z+1
-                        if yy < 0 or yy >= nc[1] or zz >= nc[2]:
-                            continue
-                        row = (zz * nc[1] + yy) * nc[0]
-                        b0 = start[row + max(cx - 1, 0)]
-                        b1 = start[row + min(cx + 1, nc[0] - 1) + 1]
-                    for b in range(b0, b1):
+                            if rr == 1:
+                                yy, zz = cy + 1, cz
+                            else:
+                                yy, zz = cy + rr - 3, cz + 1  # rows y-1, y, y+1 of plane z+1
+                            if yy < 0 or yy >= nc[1] or zz >= nc[2]:
+                                continue
+                            row = (zz * nc[1] + yy) * nc[0]
+                            b0 = start[row + max(cx - 1, 0)]
+                            b1 = start[row + min(cx + 1, nc[0] - 1) + 1]
+                        if k + (b1 - b0) > cap:  # a dense cluster: grow the list
+                            cap = 2 * (k + b1 - b0)
+                            grown = np.empty(cap, dtype=np.int64)
+                            grown[:k] = lst[:k]
+                            lst = grown
+                        for b in range(b0, b1):
+                            dx = xa - xs[b, 0]
+                            dy = ya - xs[b, 1]
+                            r2 = dx * dx + dy * dy
+                            if three_d:
+                                dz = za - xs[b, 2]
+                                r2 += dz * dz
+                            lst[k] = b
+                            k += 1 if r2 < cut2 else 0
+                    # pass 2: the pair terms
+                    vxa, vya, vza = vs[a, 0], vs[a, 1], vs[a, 2]
+                    pra = prs[a]
+                    rhoa = rhos[a]
+                    ma = ms[a]
+                    mra = mrs[a]
+                    ax = 0.0
+                    ay = 0.0
+                    az = 0.0
+                    dr = 0.0
+                    dz = 0.0
+                    for j in range(k):
+                        b = lst[j]
                         rb = order[b] < n_real
                         if not (ra or rb):
                             continue
                         dx = xa - xs[b, 0]
                         dy = ya - xs[b, 1]
-                        dz = za - xs[b, 2]
-                        r2 = dx * dx + dy * dy + dz * dz
-                        if r2 >= cut2:
-                            continue
+                        r2 = dx * dx + dy * dy
+                        w = (vxa - vs[b, 0]) * dx + (vya - vs[b, 1]) * dy
+                        if three_d:
+                            dz = za - xs[b, 2]
+                            r2 += dz * dz
+                            w += (vza - vs[b, 2]) * dz
                         tt = r2 * scale
-                        k = int(tt)
-                        f = tt - k
-                        gw = cg * (table[k] + f * (table[k + 1] - table[k]))
-                        dvx = vxa - vs[b, 0]
-                        dvy = vya - vs[b, 1]
-                        dvz = vza - vs[b, 2]
-                        vr = (dvx * dx + dvy * dy + dvz * dz) * gw
-                        coef = pra + prs[b]
-                        if use_av and vr > 0.0:  # u_ab . r_ab < 0 (gw < 0)
-                            mu = h * vr / (gw * (r2 + eps))
-                            coef += (-alpha * c_s * mu + beta * mu * mu) / (0.5 * (rhoa + rhos[b]))
-                        coef *= gw
+                        kk = int(tt)
+                        f = tt - kk
+                        gw = cg * (table[kk] + f * (table[kk + 1] - table[kk]))
+                        wn = min(w, 0.0)  # u_ab . r_ab < 0: approaching
+                        r2e = r2 + eps
+                        pi_ab = wn * (av_b * wn - av_a * r2e) / (r2e * r2e * (0.5 * (rhoa + rhos[b])))
+                        coef = gw * (pra + prs[b] + pi_ab)
+                        vr = w * gw
                         if ra:
                             cb = coef * ms[b]
                             ax -= cb * dx
                             ay -= cb * dy
-                            az -= cb * dz
+                            if three_d:
+                                az -= cb * dz
                             dr += mrs[b] * vr
                         if rb:
-                            ca = coef * ms[a]
+                            ca = coef * ma
                             buf[t, b, 0] += ca * dx
                             buf[t, b, 1] += ca * dy
-                            buf[t, b, 2] += ca * dz
-                            buf[t, b, 3] += mrs[a] * vr
-                buf[t, a, 0] += ax
-                buf[t, a, 1] += ay
-                buf[t, a, 2] += az
-                buf[t, a, 3] += dr
-    for q in numba.prange(n_all):
-        ia = order[q]
-        if ia >= n_real:
-            continue
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        sd = 0.0
-        for t in range(chunks):
-            sx += buf[t, q, 0]
-            sy += buf[t, q, 1]
-            sz += buf[t, q, 2]
-            sd += buf[t, q, 3]
-        acc[ia, 0] = sx
-        acc[ia, 1] = sy
-        acc[ia, 2] = sz
-        drho[ia] = rhos[q] * sd
+                            if three_d:
+                                buf[t, b, 2] += ca * dz
+                            buf[t, b, 3] += mra * vr
+                    buf[t, a, 0] += ax
+                    buf[t, a, 1] += ay
+                    buf[t, a, 2] += az
+                    buf[t, a, 3] += dr
+        for q in numba.prange(n_all):
+            ia = order[q]
+            if ia >= n_real:
+                continue
+            sx = 0.0
+            sy = 0.0
+            sz = 0.0
+            sd = 0.0
+            for t in range(chunks):
+                sx += buf[t, q, 0]
+                sy += buf[t, q, 1]
+                sz += buf[t, q, 2]
+                sd += buf[t, q, 3]
+            acc[ia, 0] = sx
+            acc[ia, 1] = sy
+            acc[ia, 2] = sz
+            drho[ia] = rhos[q] * sd
+
+    return pair_sums
 
 
-@jit
-def add_body_force_and_max(acc, n, g):
-    """acc += g for the n real particles; returns the largest |acc| (m/s^2)."""
-    best = 0.0
-    for i in range(n):
-        acc[i, 0] += g[0]
-        acc[i, 1] += g[1]
-        acc[i, 2] += g[2]
-        a = acc[i, 0] ** 2 + acc[i, 1] ** 2 + acc[i, 2] ** 2
-        if a > best:
-            best = a
-    return math.sqrt(best)
+_pair_sums_2d = _pair_sums_kernel(False)
+_pair_sums_3d = _pair_sums_kernel(True)
+
+
+def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta,
+                   c_s, use_av, table, bounds, buf, acc, drho):
+    """The pair sums of the module doc over particles in cell order (``gather_sorted``), each
+    pair computed once and added to both particles (half the pair work); results go to the
+    real particles (order[q] < n_real) at their original index. Thread t walks the cells
+    ``bounds[t]:bounds[t+1]`` and writes only to ``buf[t]`` (N x 4: acceleration, density
+    rate), so threads never write the same memory; the buffers are summed at the end. For a
+    cell, the pairs are those with the particles after it in its own cell and the next cell
+    of its row, then the three cells of the next row (2D), or of the next row and of the
+    three rows of the next plane (3D): every neighbouring cell pair exactly once.
+
+    Per particle the loop runs in two passes, which measured 1.4-1.9x faster than one
+    (``coupler bench sph``): the candidates' indices are first compacted into a list without
+    a branch (about a third of the candidates lie within 2h, so a branch there mispredicts
+    often), then the pair terms run over the list with no data-dependent branch (the
+    viscosity's switch is ``min(u_ab.r_ab, 0)``, and its two divisions are one)."""
+    kernel = _pair_sums_3d if dim == 3 else _pair_sums_2d
+    kernel(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta, c_s, use_av,
+           table, bounds, buf, acc, drho)
 
 
 @jit
@@ -348,11 +480,11 @@ def max_speed(v, n):
     return math.sqrt(best)
 
 
-@jit
+@jit_par
 def leapfrog_update(x0, v0, r0, vel, acc, drho, dt, x, v, r, planar):
     """x = x0 + dt vel, v = v0 + dt acc, rho = rho0 + dt drho (the predictor with dt/2 and
     vel = v0, the corrector's phi_{n+1} = phi_n + dt F(phi_h) with vel = v_h)."""
-    for i in range(x0.shape[0]):
+    for i in numba.prange(x0.shape[0]):
         for k in range(3):
             x[i, k] = x0[i, k] + dt * vel[i, k]
             v[i, k] = v0[i, k] + dt * acc[i, k]

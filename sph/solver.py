@@ -82,30 +82,46 @@ class FluidSolver:
                          "artificial_viscosity": 0}
         self._cap = 0
         self._buf = None
+        self.gx, self.gv = np.zeros((0, 3)), np.zeros((0, 3))  # wall ghosts (see rates)
+        self.grho, self.gp, self.gm = np.zeros(0), np.zeros(0), np.zeros(0)
+        self._near = np.zeros(0, dtype=np.uint8)  # which particles get wall ghosts
+        self._chunk_max = np.zeros(max(1, numba.config.NUMBA_NUM_THREADS))  # external_forces' slots
+        self._turn = 0
+        self._half = None
+        self._out = [(np.zeros((0, 3)), np.zeros(0)), (np.zeros((0, 3)), np.zeros(0))]
         #: fluid-solid forces, called in every evaluation after the pair sums as
         #: solid(x, v, rho, p, m, n_own, n_all, order, cell_start, nc, lo, size, acc, drho): it
         #: adds to acc and drho of the own particles (set by the coupler; None without spheres)
         self.solid = None
         self.p = np.empty(self.n)
-        self.acc = np.zeros((self.n, 3))
+        self.acc = np.zeros((self.n, 3))  # the last evaluation's rates (see _outputs)
         self.drho = np.zeros(self.n)
 
     # ---------------------------------------------------------------- evaluation
-    def _buffers(self, total: int) -> None:
-        if total >= self._cap:
+    def _buffers(self, n_all: int, n_ghost: int) -> None:
+        """Grow (by 25 %) the ghost and cell-ordered arrays to hold n_all + n_ghost."""
+        if n_ghost > self.gx.shape[0]:
+            cap = int(n_ghost * 1.25) + 16
+            self.gx, self.gv = np.zeros((cap, 3)), np.zeros((cap, 3))
+            self.grho, self.gp, self.gm = np.zeros(cap), np.zeros(cap), np.zeros(cap)
+        total = n_all + n_ghost
+        if total > self._cap:
             cap = int(total * 1.25) + 16
-            self.ex = np.zeros((cap, 3))
-            self.ev = np.zeros((cap, 3))
-            self.erho = np.zeros(cap)
-            self.ep = np.zeros(cap)
-            self.em = np.zeros(cap)
-            self.sx = np.zeros((cap, 3))
-            self.sv = np.zeros((cap, 3))
-            self.srho = np.zeros(cap)
-            self.spr = np.zeros(cap)
-            self.smr = np.zeros(cap)
-            self.sm = np.zeros(cap)
+            self.sx, self.sv = np.zeros((cap, 3)), np.zeros((cap, 3))
+            self.srho, self.spr, self.smr, self.sm = np.zeros(cap), np.zeros(cap), np.zeros(cap), np.zeros(cap)
             self._cap = cap
+
+    def _outputs(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The (acc, drho) arrays this evaluation writes: two sets used in turn, so the rates
+        of a step's two evaluations never share memory (a Rates stays valid until the
+        next-but-one evaluation)."""
+        self._turn ^= 1
+        acc, drho = self._out[self._turn]
+        if acc.shape[0] != n:
+            acc, drho = np.zeros((n, 3)), np.zeros(n)
+            self._out[self._turn] = (acc, drho)
+        self.acc, self.drho = acc, drho
+        return acc, drho
 
     def local_particles(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray):
         """The particles an evaluation sees: (x, v, rho, m, count), this process's own first.
@@ -113,51 +129,58 @@ class FluidSolver:
         return x, v, rho, self.m, self.n
 
     def rates(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray) -> Rates:
-        """Accelerations and density rates of the state (x, v, rho) of the own particles."""
+        """Accelerations and density rates of the state (x, v, rho) of the own particles.
+
+        The wall ghosts go to their own arrays (gx, ...); the cell sort and the copy into
+        cell order read the particles and the ghosts where they are (``order[q] >= n_all``
+        is ghost ``order[q] - n_all``), so nothing is staged."""
         n = self.n
         x, v, rho, m, n_all = self.local_particles(x, v, rho)
         if self.p.shape[0] < n_all:
             self.p = np.empty(int(n_all * 1.25) + 16)
         K.pressures(rho, n_all, self.rho0, self.B, self.p)
-        reach = 2.0 * self.h
         n_ghost = 0
         if self.use_ghosts:
-            n_ghost = K.wall_ghosts(x, v, rho, self.p, m, n_all, self.wall_p, self.wall_n, reach, self.gravity,
-                                    self.hydro, self.rho0, self.B, self.no_slip, False, x, v, rho, self.p, m) - n_all
-        total = n_all + n_ghost
-        self._buffers(total)
-        ex, ev, erho, ep, em = self.ex, self.ev, self.erho, self.ep, self.em
-        ex[:n_all] = x[:n_all]
-        ev[:n_all] = v[:n_all]
-        erho[:n_all] = rho[:n_all]
-        ep[:n_all] = self.p[:n_all]
-        em[:n_all] = m[:n_all]
-        if n_ghost:
-            K.wall_ghosts(x, v, rho, self.p, m, n_all, self.wall_p, self.wall_n, reach, self.gravity, self.hydro,
-                          self.rho0, self.B, self.no_slip, True, ex, ev, erho, ep, em)
+            reach = 2.0 * self.h
+            if self._near.shape[0] < n_all:
+                self._near = np.zeros(int(n_all * 1.25) + 16, dtype=np.uint8)
+            K.near_walls(x, n_all, self.wall_p, self.wall_n, reach, self._near)
+            parents = np.flatnonzero(self._near[:n_all])
+            n_ghost = K.count_wall_ghosts(parents, x, self.wall_p, self.wall_n, reach)
+            self._buffers(n_all, n_ghost)
+            K.wall_ghosts(parents, x, v, rho, self.p, m, self.wall_p, self.wall_n, reach, self.gravity, self.hydro,
+                          self.rho0, self.B, self.no_slip, self.gx, self.gv, self.grho, self.gp, self.gm)
             self.counters["ghosts_made"] += n_ghost
-        order, start, nc, lo, size = K.cell_sort(ex, total, 2.0 * self.h, self.dim)
-        K.gather_sorted(order, total, ex, ev, erho, ep, em, self.sx, self.sv, self.srho, self.spr, self.smr, self.sm)
+        else:
+            self._buffers(n_all, 0)
+        total = n_all + n_ghost
+        order, start, nc, lo, size = K.cell_sort_two(x, n_all, self.gx, n_ghost, 2.0 * self.h, self.dim)
+        K.gather_sorted(order, n_all, x, v, rho, m, self.gx, self.gv, self.grho, self.gp, self.gm, self.rho0, self.B,
+                        self.sx, self.sv, self.srho, self.spr, self.smr, self.sm)
         threads = numba.get_num_threads()
         bounds = K.chunk_bounds(start, total, threads)
         if self._buf is None or self._buf.shape[0] != threads or self._buf.shape[1] < total:
             self._buf = np.empty((threads, max(total, self._cap), 4))
+        acc, drho = self._outputs(n)
         K.pair_sums_half(self.sx, self.sv, self.srho, self.spr, self.smr, self.sm, order, n, total, start, nc, lo,
                          size, self.dim, self.h, self.cg, self.alpha, self.beta, self.c_s, self.use_av, EXP_TABLE,
-                         bounds, self._buf, self.acc, self.drho)
+                         bounds, self._buf, acc, drho)
         if self.use_av:
             self.counters["artificial_viscosity"] += 1
-        acc = self.acc
         if self.solid is not None:
-            self.solid(x, v, rho, self.p, m, n, n_all, order, start, nc, lo, size, acc, self.drho)
+            self.solid(x, v, rho, self.p, m, n, n_all, order, start, nc, lo, size, acc, drho)
         if self.use_repulsion:
-            K.wall_repulsion(x, self.m, n, self.wall_p, self.wall_n, self.wall_d0, self.wall_k, acc)
             self.counters["wall_repulsion"] += 1
         if self.gravity.any():
             self.counters["gravity"] += 1
-        a_max = K.add_body_force_and_max(acc, n, self.gravity)
+        a_max = K.external_forces(x, self.m, n, self.wall_p, self.wall_n, self.wall_d0, self.wall_k,
+                                  self.use_repulsion, self.gravity, acc, self._chunk_max)
         self.counters["evaluations"] += 1
-        return Rates(acc=acc.copy(), drho=self.drho.copy(), a_max=float(a_max), n_ghosts=n_ghost)
+        return Rates(acc=acc, drho=drho, a_max=float(a_max), n_ghosts=n_ghost)
+
+    def ghost_positions(self, n_ghosts: int) -> np.ndarray:
+        """Positions (m) of the wall ghosts of the last evaluation that made n_ghosts."""
+        return self.gx[:n_ghosts]
 
     # ---------------------------------------------------------------- stepping
     def p6_step(self, a_max: float) -> float:
@@ -183,7 +206,7 @@ class FluidSolver:
             dt = dt_rule(dt)
         if dt_limit is not None:
             dt = min(dt, dt_limit)
-        xh, vh, rh = np.empty_like(x0), np.empty_like(v0), np.empty_like(r0)
+        xh, vh, rh = self._half_state(x0.shape[0])
         planar = self.dim == 2
         K.leapfrog_update(x0, v0, r0, v0, f0.acc, f0.drho, 0.5 * dt, xh, vh, rh, planar)
         if at_half is not None:
@@ -200,6 +223,12 @@ class FluidSolver:
         self.steps += 1
         self.last_dt = dt
         return dt
+
+    def _half_state(self, n: int):
+        """Scratch arrays for the predictor's state (never handed out)."""
+        if self._half is None or self._half[2].shape[0] != n:
+            self._half = (np.empty((n, 3)), np.empty((n, 3)), np.empty(n))
+        return self._half
 
     def first_runaway(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray) -> int:
         """Index of the first own particle non-finite or faster than RUNAWAY_MACH c_s; -1 if none."""

@@ -29,9 +29,9 @@ def dam_break(n: int):
 def count_pairs(solver) -> int:
     """Pairs within 2h (each direction) seen by the real particles in one evaluation."""
     from scipy.spatial import cKDTree
-    total = solver.n + solver.rates(solver.x, solver.v, solver.rho).n_ghosts
+    ghosts = solver.ghost_positions(solver.rates(solver.x, solver.v, solver.rho).n_ghosts)
     d = solver.dim
-    x = solver.ex[:total, :d]
+    x = np.concatenate([solver.x, ghosts])[:, :d]
     found = cKDTree(x).query_ball_point(x[: solver.n], 2.0 * solver.h, return_length=True)
     return int(np.sum(found) - solver.n)
 

@@ -71,6 +71,6 @@ def test_parallel_walls_closer_than_the_kernel_get_no_ghost_inside_the_fluid():
                      sph={"spacing": 0.01, "u_ref": 1.0})
     f = FluidSolver(build_scene(raw))
     r = f.rates(f.x, f.v, f.rho)
-    ghosts = f.ex[f.n: f.n + r.n_ghosts]
+    ghosts = f.ghost_positions(r.n_ghosts)
     inside = (ghosts > 0).all(axis=1) & (ghosts[:, 0] < 0.1) & (ghosts[:, 1] < 0.1) & (ghosts[:, 2] < 0.04)
     assert not inside.any()
