@@ -324,10 +324,19 @@ def _pair_sums_kernel(three_d: bool):
         #             = w (av_b w - av_a (r^2 + eps)) / (r^2 + eps)^2
         av_a = alpha * c_s * h if use_av else 0.0
         av_b = beta * h2 if use_av else 0.0
+        # thread t writes only to the particles of its cells and of the cells its forward
+        # stencil reaches (up to one row, or one plane and row, past its last cell): that
+        # window of buf[t] is zeroed and summed, not all N (which would cost threads x N)
+        ncell = start.shape[0] - 1
+        ahead = nc[0] * nc[1] + nc[0] + 1 if three_d else nc[0] + 1
+        win = np.empty((chunks, 2), dtype=np.int64)
+        for t in range(chunks):
+            win[t, 0] = start[bounds[t]]
+            win[t, 1] = start[min(bounds[t + 1] + ahead, ncell)]
         for t in numba.prange(chunks):
             cap = 1024
             lst = np.empty(cap, dtype=np.int64)
-            for q in range(n_all):
+            for q in range(win[t, 0], win[t, 1]):
                 buf[t, q, 0] = 0.0
                 buf[t, q, 1] = 0.0
                 buf[t, q, 2] = 0.0
@@ -432,10 +441,11 @@ def _pair_sums_kernel(three_d: bool):
             sz = 0.0
             sd = 0.0
             for t in range(chunks):
-                sx += buf[t, q, 0]
-                sy += buf[t, q, 1]
-                sz += buf[t, q, 2]
-                sd += buf[t, q, 3]
+                if win[t, 0] <= q < win[t, 1]:
+                    sx += buf[t, q, 0]
+                    sy += buf[t, q, 1]
+                    sz += buf[t, q, 2]
+                    sd += buf[t, q, 3]
             acc[ia, 0] = sx
             acc[ia, 1] = sy
             acc[ia, 2] = sz
