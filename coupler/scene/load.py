@@ -144,6 +144,13 @@ def _vec(values: list[float] | None, dim: int, path: str, problems: list, defaul
     return out
 
 
+def _packed_depth(depth, rho0: float, B: float, g: float):
+    """D(d) = int_0^d rho0 / rho(d') dd' (m) for the Tait hydrostatic density rho(d):
+    ``(7/6) (B / (rho0 g)) ((1 + rho0 g d / B)^(6/7) - 1)``."""
+    a = rho0 * g / B
+    return (7.0 / 6.0) / a * ((1.0 + a * np.asarray(depth)) ** (6.0 / 7.0) - 1.0)
+
+
 def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: bool,
                  problems: list) -> Fluid | None:
     """Fluid particles on a lattice of spacing s in each block, hydrostatic density."""
@@ -186,6 +193,17 @@ def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: b
             top = float(np.max(-corners @ down))
             depth = np.maximum(top - (-pts @ down), 0.0)
             rho.append(hydrostatic_density(depth, sp.rho0, B, gn))
+            # [choice] the layers are packed as densely as their density says: a particle
+            # of mass rho0 s^d at density rho fills rho0 s^d / rho, so along gravity the
+            # lattice is compressed to the depth D(d) = int_0^d rho0/rho, keeping the block's
+            # bottom face in place (the free surface sinks by H - D(H), 0.25 mm for 0.2 m of
+            # water at c_s = 14 m/s). On a uniform lattice at hydrostatic density the SPH
+            # pressure gradient falls short of the weight by ~3 (rho/rho0 - 1) (1.8 % of g
+            # at 0.1 m depth), and the column then settles to pressures 1.5 % off.
+            full = float(np.max(depth)) + 0.5 * s
+            shift = _packed_depth(depth, sp.rho0, B, gn) - depth
+            shift += full - _packed_depth(full, sp.rho0, B, gn)
+            pts += np.outer(shift, down)  # depth D(d) + H - D(H): the bottom face stays
         else:
             rho.append(np.full(len(pts), sp.rho0))
         pos.append(pts)

@@ -1,12 +1,24 @@
 """Hydrostatic tank (2D, 1 s at rest) and a coarse 3D tank.
 
 Measured where: particles more than 0.05 m from the side walls, in horizontal bins 1.5 cm
-high at depths 0.05, 0.10, 0.15 m (H = 0.2 m), pressure averaged over 11 snapshots in
-t = 0.5 ... 1.0 s (after the start-up acoustics). Measured: errors +0.7 %, +1.6 %, +1.7 %
-of rho0 g depth (alpha 0.3; +0.1 %, +0.9 %, +1.3 % at alpha 1). The remaining bias grows with
-depth: with the SPEC's mass rho0 s^d and a lattice at hydrostatic density, particles at
-depth start ~1 % too sparse for their density, and settle by compressing a little more.
-The test asserts 2.5 % (a factor-two slip in g, rho0 or B shows as 50 % or more).
+high at depths 0.05, 0.10, 0.15 m (H = 0.2 m), pressure averaged over every 2 ms of
+t = 0.5 ... 1.0 s (after the start-up acoustics; sampling every 50 ms, near the tank's
+acoustic period 4H/c_s = 57 ms, aliased it). Two references: the weight of the water above
+each particle, rho0 g s (k + 1/2) for a particle that started in row k from the top (mass
+conservation: exact whatever the column's compression), and rho0 g (H - y) at its current
+height. The lattice starts packed to its hydrostatic density (coupler.scene.load).
+
+Measured (alpha = 1, which damps the start-up acoustics; error at depths 0.05/0.10/0.15 m):
+
+    s        vs weight above            vs rho0 g (H - y)
+    1 cm     +0.08  +0.07  +0.18 %      +0.12  +0.06  +0.19 %
+    5 mm     +0.76  -0.67  -0.94 %      -4.3   -3.2   -2.4 %  (top rows sink ~1 mm)
+    2.5 mm   -0.03  +0.08  -0.33 %      -1.6   -0.14  -0.34 %
+
+At alpha = 0.3 the particles jiggle more (0.45 mm rms at s = 5 mm) and the 1 cm errors are
+-1.6 ... -1.8 %; with an unpacked (uniform) lattice at alpha = 0.3 they were +0.9 ... +1.7 %.
+The test asserts 1 % against both references at s = 1 cm (a factor-two slip in g, rho0 or
+B shows as 50 % or more).
 """
 import numpy as np
 import pytest
@@ -19,10 +31,9 @@ H, G = 0.2, 9.81
 
 
 def test_tank_at_rest_for_one_second():
-    scene = load_scene("hydrostatic_tank", ["sph.alpha=0.3"])
+    scene = load_scene("hydrostatic_tank", ["sph.alpha=1.0"])
     f = FluidSolver(scene)
     depths = np.array([0.05, 0.10, 0.15])
-    p_sum = np.zeros(3)
     ke = []
     worst_step_ratio = 0.0
     k = 0
@@ -39,19 +50,24 @@ def test_tank_at_rest_for_one_second():
             f.step(dt_limit=1.0 - f.time)
         ke.append(f.kinetic_energy())
         k += 1
-    # pressures: sample 11 snapshots over 0.5 ... 1.0 s in a second, identical run
+    # pressures: sampled every 2 ms over 0.5 ... 1.0 s in a second, identical run
     g = FluidSolver(scene)
+    y0 = g.x[:, 1].copy()
+    levels = np.unique(np.round(y0, 9))[::-1]  # the initial rows, top first
+    row = np.searchsorted(-levels, -np.round(y0, 9))
+    p_weight = 1000.0 * G * scene.fluid.spacing * (row + 0.5)  # weight of the water above
     g.advance_to(0.5)
-    for k in range(11):
-        g.advance_to(0.5 + 0.05 * k)
+    err_w, err_d = [], []
+    while g.time < 1.0 - 1e-9:
+        g.advance_to(min(1.0, g.time + 0.002))
         p = g.pressure()
         x, y = g.x[:, 0], g.x[:, 1]
-        for j, d in enumerate(depths):
-            sel = (np.abs(y - (H - d)) < 0.0075) & (x > 0.05) & (x < 0.35)
-            p_sum[j] += p[sel].mean()
-    p_mean = p_sum / 11
-    rel = (p_mean - 1000.0 * G * depths) / (1000.0 * G * depths)
-    assert np.abs(rel).max() < 0.025, rel
+        sels = [(np.abs(y - (H - d)) < 0.0075) & (x > 0.05) & (x < 0.35) for d in depths]
+        err_w.append([(p[sel] / p_weight[sel]).mean() - 1.0 for sel in sels])
+        err_d.append([p[sel].mean() / (1000.0 * G * d) - 1.0 for sel, d in zip(sels, depths)])
+    err_w, err_d = np.mean(err_w, axis=0), np.mean(err_d, axis=0)
+    assert np.abs(err_w).max() < 0.01, err_w
+    assert np.abs(err_d).max() < 0.01, err_d
     # no particle left the tank, nothing blew up
     lo, hi = scene.lo[:2], scene.hi[:2]
     assert np.isfinite(f.x).all() and (f.x[:, :2] > lo).all() and (f.x[:, :2] < hi).all()

@@ -78,7 +78,7 @@ def test_settling_on_two_ranks_matches_one(tmp_path, dem):
             "--set", "numerics.output_interval=0.02"]
     mpirun(1, args, tmp_path / "one")
     out = mpirun(2, args, tmp_path / "two")
-    assert "1196 fluid particles" in out
+    assert "1194 fluid particles" in out
     with h5py.File(tmp_path / "one" / "settling.h5") as a, h5py.File(tmp_path / "two" / "settling.h5") as b:
         ya, yb = a["spheres/position"][:], b["spheres/position"][:]
         assert ya[0, 0, 1] - ya[-1, 0, 1] > 0.01  # it fell
@@ -115,7 +115,7 @@ def test_two_rank_run_killed_and_resumed(tmp_path):
     os.killpg(p.pid, signal.SIGKILL)
     p.communicate()
     with h5py.File(ck, "r") as f:
-        assert 4 <= f.attrs["frames"] < 12 and f["fluid/x"].shape == (1196, 3)
+        assert 4 <= f.attrs["frames"] < 12 and f["fluid/x"].shape == (1194, 3)
     mpirun(2, args + ["--resume", str(out)], out)
     with h5py.File(tmp_path / "ref" / "settling.h5") as a, h5py.File(out / "settling.h5") as b:
         assert a["spheres/time"].shape == b["spheres/time"].shape

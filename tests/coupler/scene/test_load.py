@@ -144,3 +144,26 @@ def test_2d_scene_vectors_and_omega():
     assert scene.gravity.tolist() == [0.0, -9.81, 0.0]
     raw["spheres"][0]["omega"] = [1.0, 2.0]
     assert only(raw)[0] == "spheres[0].omega"
+
+
+def test_fluid_lattice_is_packed_to_its_hydrostatic_density():
+    """[choice] in coupler.scene.load: along gravity each layer is as thick as its density
+    says (s rho0 / rho), the bottom face stays, and the start is then in SPH balance."""
+    from sph.solver import FluidSolver
+    scene = load_scene("hydrostatic_tank")
+    fl = scene.fluid
+    y = np.unique(np.round(fl.position[:, 1], 12))
+    rho = np.array([fl.density[np.isclose(fl.position[:, 1], yy)].mean() for yy in y])
+    gaps = np.diff(y)  # centre-to-centre: the mean of two layers' thicknesses
+    thick = fl.spacing * fl.rho0 / rho
+    np.testing.assert_allclose(gaps, 0.5 * (thick[1:] + thick[:-1]), rtol=1e-6)
+    assert y[0] == pytest.approx(0.5 * thick[0], rel=2e-4)  # the bottom face at y = 0 (to 2nd order)
+    assert gaps.min() < fl.spacing * (1 - 4e-3)  # packed at depth (0.5 % denser at 0.2 m)
+    # in balance: the mean vertical acceleration in the bulk is below 0.75 % of g at every
+    # depth (measured 0.11, 0.35, 0.58 %; a uniform lattice at the same densities falls
+    # short by 0.9, 1.8, 2.7 % of g at 0.05, 0.10, 0.15 m)
+    f = FluidSolver(scene)
+    a = f.rates(f.x, f.v, f.rho).acc
+    for d in (0.05, 0.10, 0.15):
+        sel = (np.abs(f.x[:, 1] - (0.2 - d)) < 0.006) & (f.x[:, 0] > 0.05) & (f.x[:, 0] < 0.35)
+        assert abs(a[sel, 1].mean()) < 0.0075 * 9.81
