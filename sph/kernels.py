@@ -42,7 +42,7 @@ def cell_sort(x, n, cell, dim):
     Returns (order, cell_start, nc, lo, size): particle indices sorted by cell, start
     offsets per cell (ncells + 1), cells per axis (3,), the grid origin (3,), and the cell
     size actually used (grown for sparse sets, so memory stays O(N))."""
-    return cell_sort_two(x, n, x, 0, cell, dim)
+    return cell_sort_two(x, n, x, 0, cell, dim, 1)
 
 
 @jit_par
@@ -58,10 +58,28 @@ def _cell_ids(x, n, gx, ng, lo, nc, size, ndim, cid):
         cid[i] = (cz * nc[1] + cy) * nc[0] + cx
 
 
+@jit_par
+def _count_cells(cid, chunks, slots):
+    n = cid.shape[0]
+    for t in numba.prange(chunks):
+        for i in range(t * n // chunks, (t + 1) * n // chunks):
+            slots[t, cid[i]] += 1
+
+
+@jit_par
+def _fill_cells(cid, chunks, slots, order):
+    n = cid.shape[0]
+    for t in numba.prange(chunks):
+        for i in range(t * n // chunks, (t + 1) * n // chunks):
+            c = cid[i]
+            order[slots[t, c]] = i
+            slots[t, c] += 1
+
+
 @jit
-def cell_sort_two(x, n, gx, ng, cell, dim):
+def cell_sort_two(x, n, gx, ng, cell, dim, threads):
     """:func:`cell_sort` of the first n positions of x followed by the first ng of gx (the
-    wall ghosts): index i >= n in ``order`` is ghost i - n."""
+    wall ghosts): index i >= n in ``order`` is ghost i - n; counted on ``threads`` threads."""
     ndim = 3 if dim == 3 else 2
     lo = np.empty(3)
     hi = np.empty(3)
@@ -75,16 +93,22 @@ def cell_sort_two(x, n, gx, ng, cell, dim):
     lo, nc, size, total = grid_of_box(lo, hi, cell, dim, 8.0 * total_n + 64.0)
     cid = np.empty(total_n, dtype=np.int64)
     _cell_ids(x, n, gx, ng, lo, nc, size, ndim, cid)
+    # a counting sort in parallel: each chunk of particles counts its cells, the offsets of
+    # chunk t in cell c follow those of chunks < t, and each chunk fills its slots; the
+    # order within a cell is the particles' order, as in a serial sort
+    chunks = max(1, min(threads, total_n // 4096))
+    slots = np.zeros((chunks, total), dtype=np.int64)
+    _count_cells(cid, chunks, slots)
     start = np.zeros(total + 1, dtype=np.int64)
-    for i in range(total_n):
-        start[cid[i] + 1] += 1
     for c in range(total):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
+        run = start[c]
+        for t in range(chunks):
+            k = slots[t, c]
+            slots[t, c] = run
+            run += k
+        start[c + 1] = run
     order = np.empty(total_n, dtype=np.int64)
-    for i in range(total_n):
-        order[fill[cid[i]]] = i
-        fill[cid[i]] += 1
+    _fill_cells(cid, chunks, slots, order)
     return order, start, nc, lo, size
 
 
@@ -479,15 +503,20 @@ def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, 
            table, bounds, buf, acc, drho)
 
 
-@jit
+#: particle chunks of the small parallel reductions (enough to keep 16+ threads busy)
+REDUCE_CHUNKS = 64
+
+
+@jit_par
 def max_speed(v, n):
     """Largest |v| (m/s) of the first n particles."""
-    best = 0.0
-    for i in range(n):
-        s = v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2
-        if s > best:
-            best = s
-    return math.sqrt(best)
+    best = np.zeros(REDUCE_CHUNKS)
+    for t in numba.prange(REDUCE_CHUNKS):
+        b = 0.0
+        for i in range(t * n // REDUCE_CHUNKS, (t + 1) * n // REDUCE_CHUNKS):
+            b = max(b, v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2])
+        best[t] = b
+    return math.sqrt(best.max())
 
 
 @jit_par
@@ -504,15 +533,21 @@ def leapfrog_update(x0, v0, r0, vel, acc, drho, dt, x, v, r, planar):
         r[i] = r0[i] + dt * drho[i]
 
 
-@jit
+@jit_par
 def first_runaway(x, v, rho, n, vmax):
     """Index of the first of n particles with a non-finite state or |v| > vmax; -1 if none."""
     v2 = vmax * vmax
-    for i in range(n):
-        s = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
-        if not (s <= v2) or not math.isfinite(rho[i]) or not (math.isfinite(x[i, 0]) and math.isfinite(x[i, 1])
-                                                            and math.isfinite(x[i, 2])):
-            return i
+    first = np.full(REDUCE_CHUNKS, -1, dtype=np.int64)
+    for t in numba.prange(REDUCE_CHUNKS):
+        for i in range(t * n // REDUCE_CHUNKS, (t + 1) * n // REDUCE_CHUNKS):
+            s = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+            if not (s <= v2) or not math.isfinite(rho[i]) or not (math.isfinite(x[i, 0]) and math.isfinite(x[i, 1])
+                                                                and math.isfinite(x[i, 2])):
+                first[t] = i
+                break
+    for t in range(REDUCE_CHUNKS):
+        if first[t] >= 0:
+            return first[t]
     return -1
 
 

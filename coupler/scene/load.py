@@ -184,7 +184,10 @@ def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: b
             problems.append((where, f"{int(np.prod(counts))} particles: more than 2e7 in one block"))
             continue
         axes = [lo[a] + s * (0.5 + np.arange(counts[a])) for a in range(dim)]
-        grid = np.meshgrid(*axes, indexing="ij")
+        # x varies fastest, then y, then z: the particles' memory order follows the cell
+        # order of the SPH sort (cells numbered x fastest), so its gathers stay local
+        # (measured: the 1-rank-per-core gather took 2x longer in the other order)
+        grid = np.meshgrid(*axes[::-1], indexing="ij")[::-1]
         pts = np.zeros((grid[0].size, 3))
         for a in range(dim):
             pts[:, a] = grid[a].ravel()
