@@ -126,6 +126,7 @@ class DistributedFluid(FluidSolver):
         if cp is not None and scene.plan.has("ghosts") and cp.ghost_mode == "B":
             self.halo_width += 2.0 * min(2.0 * self.h, float(np.max(scene.spheres.radius)))
         self.halo_counts = []  # halo particles received per evaluation (for the benchmark)
+        self._local = None  # (x, v, rho, m) buffers: own particles, then the halo
         self.comm_seconds = {"halo": 0.0, "migrate": 0.0, "reduce": 0.0}
         self._busy = 0.0  # compute seconds since the last balance check
         self.rebalances = 0
@@ -189,12 +190,19 @@ class DistributedFluid(FluidSolver):
         if not halo:
             self.comm_seconds["halo"] += time.perf_counter() - t0
             return x, v, rho, self.m, self.n
-        xa = np.concatenate([x] + [g[0] for g in got])
-        va = np.concatenate([v] + [g[1] for g in got])
-        ra = np.concatenate([rho] + [g[2] for g in got])
-        ma = np.concatenate([self.m] + [g[3] for g in got])
+        total = self.n + halo
+        if self._local is None or self._local[3].shape[0] < total:  # reused: no fresh pages per call
+            cap = int(total * 1.25) + 16
+            self._local = (np.empty((cap, 3)), np.empty((cap, 3)), np.empty(cap), np.empty(cap))
+        xa, va, ra, ma = (a[:total] for a in self._local)
+        for dst, own, k in ((xa, x, 0), (va, v, 1), (ra, rho, 2), (ma, self.m, 3)):
+            dst[:self.n] = own
+            at = self.n
+            for g in got:
+                dst[at:at + len(g[k])] = g[k]
+                at += len(g[k])
         self.comm_seconds["halo"] += time.perf_counter() - t0
-        return xa, va, ra, ma, len(ma)
+        return xa, va, ra, ma, total
 
     def p6_step(self, a_max: float) -> float:
         """(P6) with the largest speed and acceleration over all ranks: one step for all."""
