@@ -126,7 +126,8 @@ def cmd_bench(args) -> int:
         return bench_main(sizes=args.sizes or [10000, 50000, 200000], steps=args.steps or 20, json_path=args.json)
     if args.what == "scaling":
         from .bench.scaling import main as bench_main
-        return bench_main(particles=(args.sizes or [200000])[0], steps=args.steps or 20, ranks=2, json_path=args.json)
+        return bench_main(particles=(args.sizes or [200000])[0], steps=args.steps or 20, ranks=2, json_path=args.json,
+                          repeats=args.repeats)
     if args.what == "coupled":
         from .bench.coupled import main as bench_main
         return bench_main(sizes=args.sizes or [20000], steps=args.steps or 50, json_path=args.json)
@@ -178,6 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "coupled: 20000, with 100 spheres; scaling: 200000, 1 vs 2 ranks)")
     p.add_argument("--steps", type=int, default=None, help="timed steps per size (dem: 2000, sph: 20, coupled: 50)")
     p.add_argument("--json", default=None, help="write the results to this JSON file")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="scaling: runs of each configuration, interleaved; the median is reported (default 3)")
     p.set_defaults(func=cmd_bench)
     return parser
 

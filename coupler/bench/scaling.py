@@ -3,7 +3,8 @@
 Cases: the 2D dam break at about ``particles`` particles (default 200k) and the coupled
 settling scene (s = 2.5 mm, ~19k particles, one sphere, native DEM). Each is run as
 ``mpirun -np R`` with one Numba thread per rank (R ranks use R cores), after 3 warm-up
-steps; also 1 rank with R threads, the shared-memory alternative. Reported per run: ms
+steps; also 1 rank with R threads, the shared-memory alternative. Each configuration runs
+``repeats`` times, interleaved, and the median is reported. Reported per run: ms
 per step, speed-up over 1 rank x 1 thread, and per rank the own particle count (load
 balance), the mean halo received per evaluation and the seconds in halo exchange,
 migration and reductions.
@@ -81,15 +82,25 @@ def run(case: str, ranks: int, threads: int, particles: int, steps: int) -> dict
     return row
 
 
-def main(particles: int, steps: int, ranks: int, json_path: str | None) -> int:
+def main(particles: int, steps: int, ranks: int, json_path: str | None, repeats: int = 3) -> int:
+    """Each configuration ``repeats`` times, interleaved (so a slow spell of a shared machine
+    hits all three alike); the row is the median run, with every run's ms/step kept."""
     rows = []
+    configs = [(1, 1), (1, ranks), (ranks, 1)]
     for case in ("dam_break", "settling"):
-        base = run(case, 1, 1, particles, steps)
-        rows.append(base)
-        rows.append(run(case, 1, ranks, particles, steps))
-        rows.append(run(case, ranks, 1, particles, steps))
-        for r in rows[-3:]:
-            r["speedup"] = base["ms_per_step"] / r["ms_per_step"]
+        runs = {c: [] for c in configs}
+        for _ in range(max(1, repeats)):
+            for c in configs:
+                runs[c].append(run(case, c[0], c[1], particles, steps))
+        picked = []
+        for c in configs:
+            ordered = sorted(runs[c], key=lambda r: r["ms_per_step"])
+            row = ordered[len(ordered) // 2]
+            row["ms_per_step_runs"] = [r["ms_per_step"] for r in runs[c]]
+            picked.append(row)
+        for r in picked:
+            r["speedup"] = picked[0]["ms_per_step"] / r["ms_per_step"]
+        rows += picked
     print(f"{'case':>10} {'particles':>9} {'ranks':>5} {'threads':>7} {'ms/step':>9} {'speed-up':>8}  per rank: own / "
           f"halo / halo s / migrate s / reduce s")
     for r in rows:
