@@ -90,8 +90,8 @@ def main(particles: int, steps: int, ranks: int, json_path: str | None, repeats:
     for case in ("dam_break", "settling"):
         runs = {c: [] for c in configs}
         for _ in range(max(1, repeats)):
-            for c in configs:
-                runs[c].append(run(case, c[0], c[1], particles, steps))
+            for c in configs:  # the settling step is ~10x cheaper: 5x the steps for a steadier time
+                runs[c].append(run(case, c[0], c[1], particles, steps if case == "dam_break" else 5 * steps))
         picked = []
         for c in configs:
             ordered = sorted(runs[c], key=lambda r: r["ms_per_step"])
