@@ -51,8 +51,8 @@ def test_buoyancy_does_not_depend_on_depth():
     """Archimedes: with one calibration (y_eq) the time-averaged fluid force on a fixed
     sphere is rho_f g V at mid depth and deeper (the (P21) stiffness follows the depth)."""
     exact = exact_buoyancy(2)
-    mid = measure(0.005, 0.307, "A", t_end=0.4)  # y_eq: the buoyancy study's root at 5 mm
-    deep = measure(0.005, 0.307, "A", t_end=0.4, extra=["spheres.0.position=[0.12, 0.032]"])
+    mid = measure(0.005, 0.316, "A", t_end=0.4)  # y_eq: the buoyancy study's root at 5 mm
+    deep = measure(0.005, 0.316, "A", t_end=0.4, extra=["spheres.0.position=[0.12, 0.032]"])
     assert mid.force_z == pytest.approx(exact, rel=0.1)
     assert deep.force_z == pytest.approx(exact, rel=0.1)
     assert deep.force_z == pytest.approx(mid.force_z, rel=0.06)

@@ -23,11 +23,14 @@ def test_buoyancy_study_finds_y_eq_and_writes_its_outputs(tmp_path):
 
 
 def test_settling_velocity_against_the_cylinder_drag_correlation():
-    """At s = 1 cm the 2D sphere (a cylinder per unit depth) settles at White's correlation
-    velocity for the artificial viscosity's nu_eff = alpha h c_s / 8 within 25 %."""
-    r = settling.run_one(1.0, t_end=0.3, extra=["sph.spacing=0.01"])
+    """At the study's s = 5 mm (delta_w0 = h) the 2D sphere (a cylinder per unit depth)
+    settles at White's correlation velocity for the artificial viscosity's
+    nu_eff = alpha h c_s / 8 within 25 % (measured -18 %: the tank's walls, 10 D apart,
+    add drag the open-fluid correlation leaves out). At s = 1 cm (r_s = h) the velocity
+    hinges on y_eq (0.27 m/s at 0.316, 0.37 at 0.365), too coarse for this check."""
+    r = settling.run_one(1.0)
     w, re = settling.correlation_velocity(r["r_s"], r["rho_s"], r["rho_f"], r["g"], r["nu_eff"], 2)
-    assert r["nu_eff"] == pytest.approx(0.1 * 0.015 * 20.0 / 8, rel=1e-12)
+    assert r["nu_eff"] == pytest.approx(0.1 * 0.0075 * 20.0 / 8, rel=1e-12)
     assert 1 < re < 10
     assert r["terminal_velocity"] == pytest.approx(w, rel=0.25)
     assert r["terminal_std"] < 0.2 * r["terminal_velocity"]
