@@ -15,6 +15,20 @@ Pair sums for a real particle a over neighbours b (real or ghost) within 2h (SPE
   fluid-ghost pairs too (it is the walls' only friction, and a mirrored ghost moving with
   the reversed normal velocity makes it resist wall-normal motion).
 
+**[choice]** Near-coincident pairs: pairs closer than d0 (``sph.pair_repulsion_distance``,
+default s/4; 0 switches it off) also repel with the plane wall's law, ``F = k ((d0 - r)/d0)^4``
+along r_ab with the wall law's k (SPEC section 3 with r_s -> infinity), equal and opposite.
+The Gaussian gradient vanishes at r = 0 and continuity density does not see an overlap, so
+without it two coincident particles feel no mutual force and the lattice holds both at one
+site (measured: 1 nm apart, still within 1e-3 s after 0.1 s; with it they part within
+0.01 s and settle one spacing apart). d0 = s/4 lies far below the pairs of a lattice or a
+tank at rest (nearest pair 0.70 s over 1 s: never triggered), but the dam break presses
+pairs against its walls down to 0.001 s (12 777 particle-samples below 0.2 s in 100
+snapshots to t = 0.25 s; 1 976 with the repulsion). Measured thresholds: d0 = s/10 parted
+the pair but it fell back together (0.08 s apart after 0.4 s); s/5 and 3s/10 held it at
+~1.4 s. A gradient floor (Thomas & Couchman) was tried instead and changed the validated
+flows (kept out).
+
 Particles are copied into cell order before the sums, so that neighbours are contiguous in
 memory and the three cells of a row are one range. Each pair is computed once; threads
 own ranges of cells and add into private buffers, summed at the end (no atomics).
@@ -333,7 +347,7 @@ def _pair_sums_kernel(three_d: bool):
 
     @jit_fast
     def pair_sums(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta,
-                  c_s, use_av, table, bounds, buf, acc, drho):
+                  c_s, use_av, table, bounds, buf, acc, drho, rep_d0, rep_k):
         """The kernel of :func:`pair_sums_half` for one dimension."""
         chunks = bounds.shape[0] - 1
         h2 = h * h
@@ -348,6 +362,7 @@ def _pair_sums_kernel(three_d: bool):
         #             = w (av_b w - av_a (r^2 + eps)) / (r^2 + eps)^2
         av_a = alpha * c_s * h if use_av else 0.0
         av_b = beta * h2 if use_av else 0.0
+        rep2 = rep_d0 * rep_d0
         # thread t writes only to the particles of its cells and of the cells its forward
         # stencil reaches (up to one row, or one plane and row, past its last cell): that
         # window of buf[t] is zeroed and summed, not all N (which would cost threads x N)
@@ -438,6 +453,13 @@ def _pair_sums_kernel(three_d: bool):
                         pi_ab = wn * (av_b * wn - av_a * r2e) / (r2e * r2e * (0.5 * (rhoa + rhos[b])))
                         coef = gw * (pra + prs[b] + pi_ab)
                         vr = w * gw
+                        if r2 < rep2 and r2 > 0.0:  # near-coincident: F = k ((d0 - r)/d0)^4 along r_ab
+                            r = math.sqrt(r2)
+                            u = (rep_d0 - r) / rep_d0
+                            u2 = u * u
+                            # coef multiplies m_b (on a) and m_a (on b): -F/(r m_a m_b) gives
+                            # +F/m_a along r_ab on a and -F/m_b on b
+                            coef -= rep_k * u2 * u2 / (r * ma * ms[b])
                         if ra:
                             cb = coef * ms[b]
                             ax -= cb * dx
@@ -483,7 +505,7 @@ _pair_sums_3d = _pair_sums_kernel(True)
 
 
 def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta,
-                   c_s, use_av, table, bounds, buf, acc, drho):
+                   c_s, use_av, table, bounds, buf, acc, drho, rep_d0=0.0, rep_k=0.0):
     """The pair sums of the module doc over particles in cell order (``gather_sorted``), each
     pair computed once and added to both particles (half the pair work); results go to the
     real particles (order[q] < n_real) at their original index. Thread t walks the cells
@@ -500,7 +522,7 @@ def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, 
     viscosity's switch is ``min(u_ab.r_ab, 0)``, and its two divisions are one)."""
     kernel = _pair_sums_3d if dim == 3 else _pair_sums_2d
     kernel(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta, c_s, use_av,
-           table, bounds, buf, acc, drho)
+           table, bounds, buf, acc, drho, float(rep_d0), float(rep_k))
 
 
 #: particle chunks of the small parallel reductions (enough to keep 16+ threads busy)

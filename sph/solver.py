@@ -71,6 +71,7 @@ class FluidSolver:
         self.wall_p = np.ascontiguousarray(scene.walls.point, dtype=float).reshape(-1, 3)
         self.wall_n = np.ascontiguousarray(scene.walls.normal, dtype=float).reshape(-1, 3)
         self.wall_k, self.wall_d0 = fl.wall_k, fl.wall_d0
+        self.pair_d0 = fl.pair_d0 if plan.has("sph") else 0.0
         self.hydro = fl.ghost_hydrostatic
         self.no_slip = fl.no_slip
         self.time = 0.0
@@ -164,7 +165,7 @@ class FluidSolver:
         acc, drho = self._outputs(n)
         K.pair_sums_half(self.sx, self.sv, self.srho, self.spr, self.smr, self.sm, order, n, total, start, nc, lo,
                          size, self.dim, self.h, self.cg, self.alpha, self.beta, self.c_s, self.use_av, EXP_TABLE,
-                         bounds, self._buf, acc, drho)
+                         bounds, self._buf, acc, drho, self.pair_d0, self.wall_k)
         if self.use_av:
             self.counters["artificial_viscosity"] += 1
         if self.solid is not None:

@@ -222,7 +222,8 @@ def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: b
                  wall_k=sp.wall_repulsion_force if sp.wall_repulsion_force is not None
                  else 10.0 * sp.rho0 * u_ref ** 2 * s ** (dim - 1),
                  wall_d0=sp.wall_repulsion_distance if sp.wall_repulsion_distance is not None else 0.5 * s,
-                 u_ref=u_ref, no_slip=sp.wall_slip == "no_slip")
+                 u_ref=u_ref, no_slip=sp.wall_slip == "no_slip",
+                 pair_d0=sp.pair_repulsion_distance if sp.pair_repulsion_distance is not None else 0.25 * s)
 
 
 def load_scene(name_or_path: str, overrides: list[str] | None = None) -> Scene:

@@ -97,6 +97,7 @@ class Fluid:
     wall_d0: float
     u_ref: float
     no_slip: bool = False
+    pair_d0: float = 0.0  # fluid-fluid repulsion range (m); 0: off
 
     @property
     def count(self) -> int:

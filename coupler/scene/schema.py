@@ -188,6 +188,8 @@ class SPHSpec:
     wall_repulsion_force: k (N; N/m in 2D) of the plane MLJ law; default 10 rho0 u_ref^2
     s^(d-1), enough to stop a particle arriving at u_ref within wall_repulsion_distance
     (default s/2, so particles resting one half-spacing off a wall feel nothing).
+    pair_repulsion_distance: fluid pairs closer than this (m; default s/4, 0 switches it
+    off) repel with the same law and k (part of ``sph``: see sph/kernels.py).
     """
 
     spacing: Positive
@@ -202,6 +204,7 @@ class SPHSpec:
     wall_slip: Literal["free", "no_slip"] = "free"
     wall_repulsion_force: Optional[Positive] = None
     wall_repulsion_distance: Optional[Positive] = None
+    pair_repulsion_distance: Optional[Annotated[float, Strict(), Field(ge=0.0)]] = None
 
 
 @dataclass(config=_CONFIG)

@@ -34,21 +34,54 @@ def test_isolated_particles_fall_ballistically():
     np.testing.assert_allclose(f.rho[lone], rho0, rtol=1e-12)  # no neighbours: density unchanged
 
 
-def test_near_coincident_particles_do_not_blow_up():
-    """Two particles 1 nm apart inside a tank at rest: every force stays finite (the Gaussian
-    gradient vanishes at r = 0, as does the viscosity term, regularised by 0.01 h^2) and the
-    run stays calm. They are NOT pushed apart: with the Gaussian kernel a coincident pair
-    feels no mutual force (measured: they stay within 1e-3 s for 0.4 s); see the closing
-    note of the SPH issue."""
+def _twins(extra_sph=None):
+    """A tank at rest with particle j moved to 1 nm from particle i (its own site left empty)."""
     scene = tank(domain={"lo": [0.0, 0.0], "hi": [0.2, 0.2], "walls": True},
-                 fluid=[{"lo": [0.0, 0.0], "hi": [0.2, 0.1]}])
+                 fluid=[{"lo": [0.0, 0.0], "hi": [0.2, 0.1]}], extra_sph=extra_sph)
     f = FluidSolver(scene)
     i = int(np.argmin(np.linalg.norm(f.x[:, :2] - [0.105, 0.055], axis=1)))
     j = int(np.argmin(np.linalg.norm(f.x[:, :2] - [0.115, 0.055], axis=1)))
     f.x[j] = f.x[i] + np.array([1e-9, 0.0, 0.0])
-    f.advance_to(0.1)
+    return scene, f, i, j
+
+
+def test_near_coincident_particles_are_pushed_apart_not_blown_up():
+    """Two particles 1 nm apart inside a tank at rest part within 0.01 s and settle about
+    one spacing apart (measured 1.03 s at 0.01 s, 1.26 s at 0.1 s), at most 0.32 m/s
+    (c_s = 10 m/s): the short-range pair repulsion of sph/kernels.py."""
+    scene, f, i, j = _twins()
+    s = scene.fluid.spacing
+    f.advance_to(0.01)
+    assert np.linalg.norm(f.x[i] - f.x[j]) > 0.5 * s
+    vmax = 0.0
+    while f.time < 0.1 - 1e-12:
+        f.step(dt_limit=0.1 - f.time)
+        vmax = max(vmax, float(np.abs(f.v).max()))
     assert np.isfinite(f.x).all() and np.isfinite(f.rho).all()
-    assert np.abs(f.v).max() < 0.1 * scene.fluid.c_s  # no blow-up: well below the sound speed
+    assert np.linalg.norm(f.x[i] - f.x[j]) > 0.5 * s
+    assert vmax < 0.1 * scene.fluid.c_s  # no blow-up: well below the sound speed
+
+
+def test_without_the_pair_repulsion_coincident_particles_stay_together():
+    """Why the repulsion is there: the Gaussian gradient vanishes at r = 0 and continuity
+    density does not see the overlap, so the pair feels no mutual force and the lattice
+    holds both at one site (measured: within 1e-3 s after 0.1 s)."""
+    scene, f, i, j = _twins({"pair_repulsion_distance": 0.0})
+    f.advance_to(0.1)
+    assert np.linalg.norm(f.x[i] - f.x[j]) < 0.01 * scene.fluid.spacing
+
+
+def test_pair_repulsion_conserves_momentum():
+    scene = tank(effects=["sph", "artificial_viscosity"], domain={"lo": [-1.0, -1.0], "hi": [1.0, 1.0]},
+                 fluid=[{"lo": [-0.05, -0.05], "hi": [0.05, 0.05]}])
+    f = FluidSolver(scene)
+    f.x[1] = f.x[0] + np.array([1e-6, 2e-7, 0.0])  # a near-coincident pair, repelled
+    f.v[:, :2] = np.random.default_rng(2).normal(0, 0.3, (f.n, 2))
+    p0 = (f.m[:, None] * f.v).sum(axis=0)
+    f.advance_to(0.01)
+    p1 = (f.m[:, None] * f.v).sum(axis=0)
+    assert np.linalg.norm(f.x[1] - f.x[0]) > 0.1 * scene.fluid.spacing
+    assert np.abs(p1 - p0).max() < 1e-12 * float((f.m * np.linalg.norm(f.v, axis=1)).sum())
 
 
 def test_momentum_conserved_without_walls_and_gravity():
