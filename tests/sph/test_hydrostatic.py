@@ -31,7 +31,7 @@ H, G = 0.2, 9.81
 
 
 def test_tank_at_rest_for_one_second():
-    scene = load_scene("hydrostatic_tank", ["sph.alpha=1.0"])
+    scene = load_scene("hydrostatic_tank")  # alpha = 1
     f = FluidSolver(scene)
     depths = np.array([0.05, 0.10, 0.15])
     ke = []
