@@ -11,9 +11,9 @@ height. The lattice starts packed to its hydrostatic density (coupler.scene.load
 Measured (alpha = 1, which damps the start-up acoustics; error at depths 0.05/0.10/0.15 m):
 
     s        vs weight above            vs rho0 g (H - y)
-    1 cm     +0.08  +0.07  +0.18 %      +0.12  +0.06  +0.19 %
-    5 mm     +0.76  -0.67  -0.94 %      -4.3   -3.2   -2.4 %  (top rows sink ~1 mm)
-    2.5 mm   -0.03  +0.08  -0.33 %      -1.6   -0.14  -0.34 %
+    1 cm     +0.08  +0.07  +0.19 %      +0.12  +0.06  +0.20 %
+    5 mm     +0.89  -0.60  -0.56 %      -4.2   -3.1   -1.8 %  (top rows sink ~1 mm)
+    2.5 mm   -0.00  +0.08  -0.39 %      -1.6   -0.14  -0.39 %
 
 At alpha = 0.3 the particles jiggle more (0.45 mm rms at s = 5 mm) and the 1 cm errors are
 -1.6 ... -1.8 %; with an unpacked (uniform) lattice at alpha = 0.3 they were +0.9 ... +1.7 %.
