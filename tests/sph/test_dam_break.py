@@ -3,17 +3,20 @@
 Column a x 2a, a = 0.05715 m, 3240 particles (a/s = 41), no-slip walls (ghost velocity
 reversed). Front Z = (x_front + s/2)/a against T = t sqrt(2 g / a), x_front the largest x
 of a particle that has a neighbour within 1.5 s (the surge, not a detached droplet: now and
-then one bottom particle is shot ahead alone at ~2.8 m/s). Measured here:
+then one bottom particle is shot ahead alone at ~2.8 m/s). Measured here (and at 4x the
+particles, s = 0.7 mm, 13 203 particles):
 
-    T      0.41   0.84   1.19   1.43   1.63   1.83   1.98   2.20   2.32   2.51
-    err   -3.0   +9.3   +8.6   +6.0   +6.9   +6.2   +1.5   -0.8   -4.9   -4.9   (%)
+    T        0.41   0.84   1.19   1.43   1.63   1.83   1.98   2.20   2.32   2.51
+    err      -3.1  +10.8  +10.4   +7.2   +4.2   +3.7   +1.3   +1.8   -1.0   -0.3   (%)
+    13k      -1.8  +10.7  +13.2  +11.1   +8.3   +6.6   +3.5   +4.5   +2.3   +2.0   (%)
 
-The SPH front leads the experiment by up to 10 % for 0.8 < T < 1.9, as SPH and shallow-water
-runs commonly do against these data (the experiment's gate release delays its early
-surge); from T = 1.98 on it agrees within 5 %. With free-slip walls it leads by 9-16 %
-throughout. So the issue's "within 5 % for T <= 2.5" holds only for 1.98 <= T <= 2.5 here.
-The run is chaotic in its details (a change of summation order moved these numbers by up
-to 4 points), so the test asserts 6 % from T = 1.95 on and 12 % before.
+The SPH front leads the experiment by up to 11-13 % for 0.8 < T < 1.5, and more, not less,
+at the finer resolution, as SPH and shallow-water runs commonly do against these data (the
+experiment's gate release delays its early surge); from T = 1.63 on it agrees within 5 %
+(3240 particles). With free-slip walls it leads by 9-16 % throughout. So the issue's
+"within 5 % for T <= 2.5" holds only for 1.63 <= T <= 2.5 here. The run is chaotic in its
+details (a change of summation order moved these numbers by up to 4 points), so the test
+asserts 6 % from T = 1.95 on and 12 % before.
 """
 import numpy as np
 import pytest
