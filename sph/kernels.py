@@ -15,16 +15,18 @@ Pair sums for a real particle a over neighbours b (real or ghost) within 2h (SPE
   fluid-ghost pairs too (it is the walls' only friction, and a mirrored ghost moving with
   the reversed normal velocity makes it resist wall-normal motion).
 
-**[choice]** Near-coincident pairs: pairs closer than d0 (``sph.pair_repulsion_distance``,
-default s/4; 0 switches it off) also repel with the plane wall's law, ``F = k ((d0 - r)/d0)^4``
-along r_ab with the wall law's k (SPEC section 3 with r_s -> infinity), equal and opposite.
+**[choice]** Near-coincident pairs: fluid pairs (not fluid-ghost pairs: the wall's push is
+``wall_repulsion``'s) closer than d0 (``sph.pair_repulsion_distance``, default s/4, below 2h;
+0 switches it off) also repel with the plane wall's law, ``F = k ((d0 - r)/d0)^4`` along
+r_ab with the wall law's k (SPEC section 3 with r_s -> infinity), equal and opposite; an
+exactly coincident pair is parted along x.
 The Gaussian gradient vanishes at r = 0 and continuity density does not see an overlap, so
 without it two coincident particles feel no mutual force and the lattice holds both at one
 site (measured: 1 nm apart, still within 1e-3 s after 0.1 s; with it they part within
 0.01 s and settle one spacing apart). d0 = s/4 lies far below the pairs of a lattice or a
 tank at rest (nearest pair 0.70 s over 1 s: never triggered), but the dam break presses
 pairs against its walls down to 0.001 s (12 777 particle-samples below 0.2 s in 100
-snapshots to t = 0.25 s; 1 976 with the repulsion). Measured thresholds: d0 = s/10 parted
+snapshots to t = 0.25 s; 2 222 with the repulsion). Measured thresholds: d0 = s/10 parted
 the pair but it fell back together (0.08 s apart after 0.4 s); s/5 and 3s/10 held it at
 ~1.4 s. A gradient floor (Thomas & Couchman) was tried instead and changed the validated
 flows (kept out).
@@ -95,6 +97,9 @@ def cell_sort_two(x, n, gx, ng, cell, dim, threads):
     """:func:`cell_sort` of the first n positions of x followed by the first ng of gx (the
     wall ghosts): index i >= n in ``order`` is ghost i - n; counted on ``threads`` threads."""
     ndim = 3 if dim == 3 else 2
+    total_n = n + ng
+    if total_n == 0:  # e.g. a rank left without particles: one empty cell
+        return np.empty(0, dtype=np.int64), np.zeros(2, dtype=np.int64), np.ones(3, dtype=np.int64), np.zeros(3), cell
     lo = np.empty(3)
     hi = np.empty(3)
     first = x if n > 0 else gx
@@ -103,14 +108,14 @@ def cell_sort_two(x, n, gx, ng, cell, dim, threads):
         hi[k] = first[0, k]
     extend_box(x, n, lo, hi)
     extend_box(gx, ng, lo, hi)
-    total_n = n + ng
     lo, nc, size, total = grid_of_box(lo, hi, cell, dim, 8.0 * total_n + 64.0)
     cid = np.empty(total_n, dtype=np.int64)
     _cell_ids(x, n, gx, ng, lo, nc, size, ndim, cid)
     # a counting sort in parallel: each chunk of particles counts its cells, the offsets of
     # chunk t in cell c follow those of chunks < t, and each chunk fills its slots; the
     # order within a cell is the particles' order, as in a serial sort
-    chunks = max(1, min(threads, total_n // 4096))
+    # (chunks x cells slots: on a sparse grid, up to 8 cells per particle, fewer chunks)
+    chunks = max(1, min(threads, total_n // 4096, 8 * total_n // (total + 1)))
     slots = np.zeros((chunks, total), dtype=np.int64)
     _count_cells(cid, chunks, slots)
     start = np.zeros(total + 1, dtype=np.int64)
@@ -341,13 +346,36 @@ def chunk_bounds(start, n_all, chunks):
     return out
 
 
+@jit_inline
+def _repel(r2, dx, dy, dz, d0, k, ma, mb, ra, rb, t, a, b, buf, three_d):
+    """F = k ((d0 - r)/d0)^4 along r_ab: +F/m_a on a, -F/m_b on b, added to thread t's
+    buffer; an exactly coincident pair (r = 0) is parted along x."""
+    if r2 > 0.0:
+        r = math.sqrt(r2)
+        ux, uy, uz = dx / r, dy / r, dz / r
+    else:
+        r, ux, uy, uz = 0.0, 1.0, 0.0, 0.0
+    u = (d0 - r) / d0
+    f = k * u * u * u * u
+    if ra:
+        buf[t, a, 0] += f / ma * ux
+        buf[t, a, 1] += f / ma * uy
+        if three_d:
+            buf[t, a, 2] += f / ma * uz
+    if rb:
+        buf[t, b, 0] -= f / mb * ux
+        buf[t, b, 1] -= f / mb * uy
+        if three_d:
+            buf[t, b, 2] -= f / mb * uz
+
+
 def _pair_sums_kernel(three_d: bool):
     """The pair-sum kernel compiled for 2D (z terms left out: 12 % faster measured) or 3D;
     ``three_d`` is a compile-time constant of the closure, so each is one specialisation."""
 
     @jit_fast
     def pair_sums(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta,
-                  c_s, use_av, table, bounds, buf, acc, drho, rep_d0, rep_k):
+                  c_s, use_av, table, bounds, buf, acc, drho, rep_d0, rep_k, n_fluid):
         """The kernel of :func:`pair_sums_half` for one dimension."""
         chunks = bounds.shape[0] - 1
         h2 = h * h
@@ -386,6 +414,7 @@ def _pair_sums_kernel(three_d: bool):
                 cz = c // (nc[0] * nc[1])
                 for a in range(start[c], start[c + 1]):
                     ra = order[a] < n_real
+                    fa = order[a] < n_fluid  # a fluid particle (own or halo), not a wall ghost
                     xa, ya, za = xs[a, 0], xs[a, 1], xs[a, 2]
                     dz = 0.0
                     # pass 1: candidates within 2h, compacted without a branch
@@ -433,7 +462,8 @@ def _pair_sums_kernel(three_d: bool):
                     dz = 0.0
                     for j in range(k):
                         b = lst[j]
-                        rb = order[b] < n_real
+                        ob = order[b]
+                        rb = ob < n_real
                         if not (ra or rb):
                             continue
                         dx = xa - xs[b, 0]
@@ -453,13 +483,8 @@ def _pair_sums_kernel(three_d: bool):
                         pi_ab = wn * (av_b * wn - av_a * r2e) / (r2e * r2e * (0.5 * (rhoa + rhos[b])))
                         coef = gw * (pra + prs[b] + pi_ab)
                         vr = w * gw
-                        if r2 < rep2 and r2 > 0.0:  # near-coincident: F = k ((d0 - r)/d0)^4 along r_ab
-                            r = math.sqrt(r2)
-                            u = (rep_d0 - r) / rep_d0
-                            u2 = u * u
-                            # coef multiplies m_b (on a) and m_a (on b): -F/(r m_a m_b) gives
-                            # +F/m_a along r_ab on a and -F/m_b on b
-                            coef -= rep_k * u2 * u2 / (r * ma * ms[b])
+                        if r2 < rep2 and fa and ob < n_fluid:  # near-coincident fluid pair
+                            _repel(r2, dx, dy, dz, rep_d0, rep_k, ma, ms[b], ra, rb, t, a, b, buf, three_d)
                         if ra:
                             cb = coef * ms[b]
                             ax -= cb * dx
@@ -505,7 +530,7 @@ _pair_sums_3d = _pair_sums_kernel(True)
 
 
 def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta,
-                   c_s, use_av, table, bounds, buf, acc, drho, rep_d0=0.0, rep_k=0.0):
+                   c_s, use_av, table, bounds, buf, acc, drho, rep_d0=0.0, rep_k=0.0, n_fluid=-1):
     """The pair sums of the module doc over particles in cell order (``gather_sorted``), each
     pair computed once and added to both particles (half the pair work); results go to the
     real particles (order[q] < n_real) at their original index. Thread t walks the cells
@@ -522,7 +547,7 @@ def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, 
     viscosity's switch is ``min(u_ab.r_ab, 0)``, and its two divisions are one)."""
     kernel = _pair_sums_3d if dim == 3 else _pair_sums_2d
     kernel(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta, c_s, use_av,
-           table, bounds, buf, acc, drho, float(rep_d0), float(rep_k))
+           table, bounds, buf, acc, drho, float(rep_d0), float(rep_k), n_real if n_fluid < 0 else n_fluid)
 
 
 #: particle chunks of the small parallel reductions (enough to keep 16+ threads busy)

@@ -165,7 +165,7 @@ class FluidSolver:
         acc, drho = self._outputs(n)
         K.pair_sums_half(self.sx, self.sv, self.srho, self.spr, self.smr, self.sm, order, n, total, start, nc, lo,
                          size, self.dim, self.h, self.cg, self.alpha, self.beta, self.c_s, self.use_av, EXP_TABLE,
-                         bounds, self._buf, acc, drho, self.pair_d0, self.wall_k)
+                         bounds, self._buf, acc, drho, self.pair_d0, self.wall_k, n_all)
         if self.use_av:
             self.counters["artificial_viscosity"] += 1
         if self.solid is not None:

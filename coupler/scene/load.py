@@ -144,6 +144,18 @@ def _vec(values: list[float] | None, dim: int, path: str, problems: list, defaul
     return out
 
 
+def _distance_to_exit(pts: np.ndarray, down: np.ndarray, lo: np.ndarray, hi: np.ndarray, dim: int) -> np.ndarray:
+    """Distance (m) from each point along the unit vector ``down`` to where it leaves the
+    box [lo, hi] (first dim axes)."""
+    t = np.full(len(pts), np.inf)
+    for a in range(dim):
+        if down[a] > 1e-12:
+            t = np.minimum(t, (hi[a] - pts[:, a]) / down[a])
+        elif down[a] < -1e-12:
+            t = np.minimum(t, (lo[a] - pts[:, a]) / down[a])
+    return t
+
+
 def _packed_depth(depth, rho0: float, B: float, g: float):
     """D(d) = int_0^d rho0 / rho(d') dd' (m) for the Tait hydrostatic density rho(d):
     ``(7/6) (B / (rho0 g)) ((1 + rho0 g d / B)^(6/7) - 1)``."""
@@ -168,6 +180,9 @@ def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: b
     from sph.eos import hydrostatic_density, tait_B
     B = tait_B(c_s, sp.rho0)
     s = sp.spacing
+    if sp.pair_repulsion_distance is not None and sp.pair_repulsion_distance >= 2.0 * sp.h_factor * s:
+        problems.append(("sph.pair_repulsion_distance", f"must be below 2h = {2.0 * sp.h_factor * s:g} m (only pairs "
+                         f"within 2h are visited; found {sp.pair_repulsion_distance:g})"))
     pos, vel, rho = [], [], []
     gn = float(np.linalg.norm(gravity))
     down = gravity / gn if gn > 0 else np.zeros(3)
@@ -198,15 +213,17 @@ def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: b
             rho.append(hydrostatic_density(depth, sp.rho0, B, gn))
             # [choice] the layers are packed as densely as their density says: a particle
             # of mass rho0 s^d at density rho fills rho0 s^d / rho, so along gravity the
-            # lattice is compressed to the depth D(d) = int_0^d rho0/rho, keeping the block's
-            # bottom face in place (the free surface sinks by H - D(H), 0.25 mm for 0.2 m of
-            # water at c_s = 14 m/s). On a uniform lattice at hydrostatic density the SPH
-            # pressure gradient falls short of the weight by ~3 (rho/rho0 - 1) (1.8 % of g
-            # at 0.1 m depth), and the column then settles to pressures 1.5 % off.
-            full = float(np.max(depth)) + 0.5 * s
+            # lattice is compressed to the depth D(d) = int_0^d rho0/rho, keeping the bottom
+            # of each column (where the line along gravity leaves the block) in place: a
+            # particle moves down by int_d^f (1 - rho0/rho), f the depth of its column's
+            # bottom (the free surface sinks by H - D(H), 0.25 mm for 0.2 m of water at
+            # c_s = 14 m/s). On a uniform lattice at hydrostatic density the SPH pressure
+            # gradient falls short of the weight by ~3 (rho/rho0 - 1) (1.8 % of g at 0.1 m
+            # depth), and the column then settles to pressures 1.5 % off.
+            full = depth + _distance_to_exit(pts, down, lo, hi, dim)
             shift = _packed_depth(depth, sp.rho0, B, gn) - depth
             shift += full - _packed_depth(full, sp.rho0, B, gn)
-            pts += np.outer(shift, down)  # depth D(d) + H - D(H): the bottom face stays
+            pts += np.outer(shift, down)
         else:
             rho.append(np.full(len(pts), sp.rho0))
         pos.append(pts)

@@ -7,8 +7,8 @@ then one bottom particle is shot ahead alone at ~2.8 m/s). Measured here (and at
 particles, s = 0.7 mm, 13 203 particles):
 
     T        0.41   0.84   1.19   1.43   1.63   1.83   1.98   2.20   2.32   2.51
-    err      -3.1  +10.8  +10.4   +7.2   +4.2   +3.7   +1.3   +1.8   -1.0   -0.3   (%)
-    13k      -1.8  +10.7  +13.2  +11.1   +8.3   +6.6   +3.5   +4.5   +2.3   +2.0   (%)
+    err      -3.1  +10.8  +10.3   +6.0   +3.4   +4.1   +0.9   +2.2   +0.1   +1.4   (%)
+    13k      -1.8  +10.7  +13.2  +11.4   +8.7   +6.8   +3.5   +3.9   +1.1   +2.3   (%)
 
 The SPH front leads the experiment by up to 11-13 % for 0.8 < T < 1.5, and more, not less,
 at the finer resolution, as SPH and shallow-water runs commonly do against these data (the

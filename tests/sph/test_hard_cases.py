@@ -109,3 +109,27 @@ def test_absent_effect_never_runs(absent):
     for e in effects:
         if e in names:
             assert c[names[e]] > 0, e
+
+
+def test_exactly_coincident_particles_part_too():
+    """r = 0: the repulsion parts the pair along x (no direction is defined)."""
+    scene = tank(effects=["sph"], domain={"lo": [-1.0, -1.0], "hi": [1.0, 1.0]},
+                 fluid=[{"lo": [0.0, 0.0], "hi": [0.02, 0.01]}])
+    f = FluidSolver(scene)
+    f.x[1] = f.x[0]
+    f.advance_to(0.002)
+    assert np.isfinite(f.x).all()
+    assert np.linalg.norm(f.x[1] - f.x[0]) > 0.1 * scene.fluid.spacing  # measured 0.23 s
+
+
+def test_pair_repulsion_ignores_wall_ghosts():
+    """The repulsion is between fluid particles only: a particle s/20 off a wall is not
+    pushed by its own mirror ghost (the wall's push is the wall_repulsion effect's)."""
+    scene = tank(effects=["sph", "wall_ghosts"], domain={"lo": [0.0, 0.0], "hi": [0.2, 0.2], "walls": True},
+                 fluid=[{"lo": [0.0, 0.0], "hi": [0.01, 0.01]}])
+    f = FluidSolver(scene)
+    f.x[0, 1] = 0.05 * scene.fluid.spacing
+    f.rho[:] = scene.fluid.rho0  # p = 0: no pressure force either
+    r = f.rates(f.x, f.v, f.rho)
+    assert r.n_ghosts > 0
+    assert np.abs(r.acc[0]).max() == 0.0

@@ -74,3 +74,10 @@ def test_parallel_walls_closer_than_the_kernel_get_no_ghost_inside_the_fluid():
     ghosts = f.ghost_positions(r.n_ghosts)
     inside = (ghosts > 0).all(axis=1) & (ghosts[:, 0] < 0.1) & (ghosts[:, 1] < 0.1) & (ghosts[:, 2] < 0.04)
     assert not inside.any()
+
+
+def test_cell_sort_of_nothing_is_one_empty_cell():
+    """A rank can be left without particles: the sort must not read an empty array."""
+    from sph.kernels import cell_sort_two
+    order, start, nc, lo, size = cell_sort_two(np.zeros((0, 3)), 0, np.zeros((0, 3)), 0, 0.1, 2, 2)
+    assert order.shape == (0,) and list(start) == [0, 0] and list(nc) == [1, 1, 1]

@@ -167,3 +167,23 @@ def test_fluid_lattice_is_packed_to_its_hydrostatic_density():
     for d in (0.05, 0.10, 0.15):
         sel = (np.abs(f.x[:, 1] - (0.2 - d)) < 0.006) & (f.x[:, 0] > 0.05) & (f.x[:, 0] < 0.35)
         assert abs(a[sel, 1].mean()) < 0.0075 * 9.81
+
+
+def test_packing_under_tilted_gravity_stays_inside_the_block():
+    """Each column is packed toward where the line along gravity leaves the block."""
+    for tilt, c_s in ((0.5, 14.0), (0.3, 3.0)):
+        g = [float(9.81 * np.sin(tilt)), float(-9.81 * np.cos(tilt))]
+        raw = scene_dict(dim=2, effects=["gravity", "sph", "wall_ghosts"], materials={},
+                         domain={"lo": [0.0, 0.0], "hi": [0.4, 0.3], "walls": True},
+                         fluid=[{"lo": [0.0, 0.0], "hi": [0.2, 0.2]}], sph={"spacing": 0.01, "c_s": c_s},
+                         gravity={"vector": g})
+        p = build_scene(raw).fluid.position
+        assert p[:, 0].min() > 0.004 and p[:, 1].min() > 0.004 and p[:, 0].max() < 0.196, (tilt, c_s)
+
+
+def test_pair_repulsion_distance_must_stay_below_2h():
+    raw = scene_dict(dim=2, effects=["sph"], materials={}, domain={"lo": [-1.0, -1.0], "hi": [1.0, 1.0]},
+                     fluid=[{"lo": [0.0, 0.0], "hi": [0.1, 0.1]}],
+                     sph={"spacing": 0.01, "u_ref": 1.0, "pair_repulsion_distance": 0.05})
+    key, why = only(raw)
+    assert key == "sph.pair_repulsion_distance" and "2h = 0.03 m" in why
