@@ -263,10 +263,10 @@ def wall_ghosts(parents, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rh
 
 
 @jit_par
-def gather_sorted(order, n_all, x, v, rho, m, gx, gv, grho, gp, gm, rho0, B, xs, vs, rhos, prs, mrs, ms):
+def gather_sorted(order, n_all, x, v, rho, p, m, gx, gv, grho, gp, gm, xs, vs, rhos, prs, mrs, ms):
     """Copy the n_all particles (x, ...) and the wall ghosts (gx, ...: index order[q] - n_all)
     into cell order, so each cell's particles are contiguous in memory, with the
-    per-particle factors p/rho^2 (Tait pressure of the particles, the ghosts' own p) and m/rho."""
+    per-particle factors p/rho^2 and m/rho."""
     for q in numba.prange(order.shape[0]):
         b = order[q]
         if b < n_all:
@@ -274,9 +274,7 @@ def gather_sorted(order, n_all, x, v, rho, m, gx, gv, grho, gp, gm, rho0, B, xs,
                 xs[q, k] = x[b, k]
                 vs[q, k] = v[b, k]
             r = rho[b]
-            y = r / rho0
-            y2 = y * y
-            pb = B * (y2 * y2 * y2 * y - 1.0)
+            pb = p[b]
             mb = m[b]
         else:
             b -= n_all
@@ -320,10 +318,11 @@ def external_forces(x, m, n, wall_p, wall_n, d0, k_force, repulsion, g, acc, chu
     return math.sqrt(chunk_max.max())
 
 
-@jit
+@jit_par
 def pressures(rho, n, rho0, B, out):
-    """Tait pressure of the first n particles into out."""
-    for i in range(n):
+    """Tait pressure of the first n particles into out (the one place an evaluation
+    computes it: the wall ghosts, the gather and the coupling read it)."""
+    for i in numba.prange(n):
         x = rho[i] / rho0
         x2 = x * x
         out[i] = B * (x2 * x2 * x2 * x - 1.0)

@@ -157,7 +157,7 @@ class FluidSolver:
         total = n_all + n_ghost
         threads = numba.get_num_threads()
         order, start, nc, lo, size = K.cell_sort_two(x, n_all, self.gx, n_ghost, 2.0 * self.h, self.dim, threads)
-        K.gather_sorted(order, n_all, x, v, rho, m, self.gx, self.gv, self.grho, self.gp, self.gm, self.rho0, self.B,
+        K.gather_sorted(order, n_all, x, v, rho, self.p, m, self.gx, self.gv, self.grho, self.gp, self.gm,
                         self.sx, self.sv, self.srho, self.spr, self.smr, self.sm)
         bounds = K.chunk_bounds(start, total, threads)
         if self._buf is None or self._buf.shape[0] != threads or self._buf.shape[1] < total:
