@@ -19,7 +19,7 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
 
 # error_model="numpy": a division by zero gives inf/nan (caught by the run's stability
 # guards) instead of raising. Python's model puts a zero test and an exception exit on every
-# division, which measured 3-6x slower for loops such as the wall ghosts' and the SPH gather.
+# division, which measured 2-6x slower for loops such as the SPH gather and the wall ghosts.
 jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 jit_par = numba.njit(cache=True, nogil=True, parallel=True, fastmath=False, error_model="numpy")
 jit_inline = numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
