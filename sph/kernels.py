@@ -269,6 +269,8 @@ def gather_sorted(order, n_all, x, v, rho, p, m, gx, gv, grho, gp, gm, xs, vs, r
     per-particle factors p/rho^2 and m/rho."""
     for q in numba.prange(order.shape[0]):
         b = order[q]
+        # two spelled-out branches: choosing the source arrays in one branch and copying once
+        # measured 3x slower (0.3 -> 1.0 ms per step at 50k; array references per iteration)
         if b < n_all:
             for k in range(3):
                 xs[q, k] = x[b, k]

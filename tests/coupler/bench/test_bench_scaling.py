@@ -8,7 +8,7 @@ import pytest
 from coupler.bench import scaling
 
 
-@pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs mpirun")
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs mpirun (apt-get install openmpi-bin; ./dev.sh sets it up)")
 def test_scaling_bench_runs_every_configuration(tmp_path, capsys):
     out = tmp_path / "scaling.json"
     assert scaling.main(particles=4000, steps=2, ranks=2, json_path=str(out), repeats=1) == 0
