@@ -149,8 +149,12 @@ class _Checkpoints:
         if attrs.get("scene_toml") != self.toml:
             raise CheckpointError("the scene differs from the one the checkpoint was written by (file or --set "
                                   "overrides changed): resume with the same scene and overrides")
+        from sph.solver import StateMismatchError
         for k, p in self.parts.items():
-            p.restore_state(groups[k])
+            try:
+                p.restore_state(groups[k])
+            except StateMismatchError as exc:
+                raise CheckpointError(str(exc)) from None
         choice = StepChoice(float(attrs["dt"]), float(attrs["t_contact"]), float(attrs["v_close"]),
                             float(attrs["steps_per_contact"]), str(attrs["source"]))
         return int(attrs["frames"]), choice
@@ -253,9 +257,9 @@ def _fluid_solver(scene: Scene):
     if mpi_world_size() > 1:
         from mpi4py import MPI
         from sph.parallel import DistributedFluid
-        return DistributedFluid(scene, MPI.COMM_WORLD)
+        return DistributedFluid(*scene.fluid_setup(), MPI.COMM_WORLD)
     from sph.solver import FluidSolver
-    return FluidSolver(scene)
+    return FluidSolver(*scene.fluid_setup())
 
 
 def _fluid_frame(scene: Scene, solver) -> dict | None:

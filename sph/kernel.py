@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from coupler._numba import jit
+from ._numba import jit
 
 E4 = math.exp(-4.0)
 TABLE_INTERVALS = 4096

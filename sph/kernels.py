@@ -42,9 +42,11 @@ import math
 import numba
 import numpy as np
 
-from coupler._numba import jit, jit_inline, jit_par
-from coupler.cells import extend_box, grid_of_box
+from ._numba import jit, jit_inline, jit_par
+from .cells import extend_box, grid_of_box
+from .eos import tait_density, tait_pressure
 from .kernel import TABLE_SCALE
+from .pair_terms import grad_factor, mlj_law, pair_coefficients
 
 # the pair loop: contractions and reassociation allowed (no NaN/inf tricks are relied on)
 jit_fast = numba.njit(cache=True, nogil=True, parallel=True, error_model="numpy",
@@ -209,8 +211,7 @@ def _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rho0, inv
             if hydro:
                 pg += rho[i] * (grav[0] * (gx - x[i, 0]) + grav[1] * (gy - x[i, 1]) + grav[2] * (gz - x[i, 2]))
             out_p[q] = pg
-            ratio = 1.0 + pg * inv_b
-            out_rho[q] = rho0 * ratio ** (1.0 / 7.0) if ratio > 0.0 else rho[i]
+            out_rho[q] = tait_density(pg, rho0, inv_b, rho[i])
             out_m[q] = m[i]
         made += 1
     return made
@@ -309,8 +310,7 @@ def external_forces(x, m, n, wall_p, wall_n, d0, k_force, repulsion, g, acc, chu
                      + (x[i, 2] - wall_p[k, 2]) * wall_n[k, 2])
                 if d >= d0:
                     continue
-                s = (d0 - max(d, -d0)) / d0
-                a = k_force * s * s * s * s / m[i]
+                a = mlj_law(k_force, d0 - max(d, -d0), d0) / m[i]
                 ax += a * wall_n[k, 0]
                 ay += a * wall_n[k, 1]
                 az += a * wall_n[k, 2]
@@ -325,9 +325,7 @@ def pressures(rho, n, rho0, B, out):
     """Tait pressure of the first n particles into out (the one place an evaluation
     computes it: the wall ghosts, the gather and the coupling read it)."""
     for i in numba.prange(n):
-        x = rho[i] / rho0
-        x2 = x * x
-        out[i] = B * (x2 * x2 * x2 * x - 1.0)
+        out[i] = tait_pressure(rho[i], rho0, B)
 
 
 @jit
@@ -349,15 +347,15 @@ def chunk_bounds(start, n_all, chunks):
 
 @jit_inline
 def _repel(r2, dx, dy, dz, d0, k, ma, mb, ra, rb, t, a, b, buf, three_d):
-    """F = k ((d0 - r)/d0)^4 along r_ab: +F/m_a on a, -F/m_b on b, added to thread t's
-    buffer; an exactly coincident pair (r = 0) is parted along x."""
+    """The quartic law of :func:`sph.pair_terms.mlj_law`, k ((d0 - r)/d0)^4, along r_ab:
+    +F/m_a on a, -F/m_b on b, added to thread t's buffer; an exactly coincident pair (r = 0)
+    is parted along x."""
     if r2 > 0.0:
         r = math.sqrt(r2)
         ux, uy, uz = dx / r, dy / r, dz / r
     else:
         r, ux, uy, uz = 0.0, 1.0, 0.0, 0.0
-    u = (d0 - r) / d0
-    f = k * u * u * u * u
+    f = mlj_law(k, d0 - r, d0)
     if ra:
         buf[t, a, 0] += f / ma * ux
         buf[t, a, 1] += f / ma * uy
@@ -375,8 +373,8 @@ def _pair_sums_kernel(three_d: bool):
     ``three_d`` is a compile-time constant of the closure, so each is one specialisation."""
 
     @jit_fast
-    def pair_sums(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta,
-                  c_s, use_av, table, bounds, buf, acc, drho, rep_d0, rep_k, n_fluid):
+    def pair_sums(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, av_a, av_b,
+                  eps, table, bounds, buf, acc, drho, rep_d0, rep_k, n_fluid):
         """The kernel of :func:`pair_sums_half` for one dimension."""
         chunks = bounds.shape[0] - 1
         h2 = h * h
@@ -386,11 +384,6 @@ def _pair_sums_kernel(three_d: bool):
         # symmetric (the table has a guard entry past q^2 = 4)
         cut2 = 4.0 * h2 * (1.0 + 1e-9)
         scale = TABLE_SCALE / h2
-        eps = 0.01 * h2
-        # Pi_ab rho_ab = -alpha c_s mu + beta mu^2 with mu = h w / (r^2 + eps), w = min(u_ab.r_ab, 0)
-        #             = w (av_b w - av_a (r^2 + eps)) / (r^2 + eps)^2
-        av_a = alpha * c_s * h if use_av else 0.0
-        av_b = beta * h2 if use_av else 0.0
         rep2 = rep_d0 * rep_d0
         # thread t writes only to the particles of its cells and of the cells its forward
         # stencil reaches (up to one row, or one plane and row, past its last cell): that
@@ -475,15 +468,8 @@ def _pair_sums_kernel(three_d: bool):
                             dz = za - xs[b, 2]
                             r2 += dz * dz
                             w += (vza - vs[b, 2]) * dz
-                        tt = r2 * scale
-                        kk = int(tt)
-                        f = tt - kk
-                        gw = cg * (table[kk] + f * (table[kk + 1] - table[kk]))
-                        wn = min(w, 0.0)  # u_ab . r_ab < 0: approaching
-                        r2e = r2 + eps
-                        pi_ab = wn * (av_b * wn - av_a * r2e) / (r2e * r2e * (0.5 * (rhoa + rhos[b])))
-                        coef = gw * (pra + prs[b] + pi_ab)
-                        vr = w * gw
+                        gw = grad_factor(r2, scale, cg, table)
+                        coef, vr = pair_coefficients(r2, w, gw, pra, prs[b], rhoa, rhos[b], av_a, av_b, eps)
                         if r2 < rep2 and fa and ob < n_fluid:  # near-coincident fluid pair
                             _repel(r2, dx, dy, dz, rep_d0, rep_k, ma, ms[b], ra, rb, t, a, b, buf, three_d)
                         if ra:
@@ -530,8 +516,8 @@ _pair_sums_2d = _pair_sums_kernel(False)
 _pair_sums_3d = _pair_sums_kernel(True)
 
 
-def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta,
-                   c_s, use_av, table, bounds, buf, acc, drho, rep_d0=0.0, rep_k=0.0, n_fluid=-1):
+def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, av, table, bounds,
+                   buf, acc, drho, rep_d0=0.0, rep_k=0.0, n_fluid=-1):
     """The pair sums of the module doc over particles in cell order (``gather_sorted``), each
     pair computed once and added to both particles (half the pair work); results go to the
     real particles (order[q] < n_real) at their original index. Thread t walks the cells
@@ -545,9 +531,10 @@ def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, 
     (``coupler bench sph``): the candidates' indices are first compacted into a list without
     a branch (about a third of the candidates lie within 2h, so a branch there mispredicts
     often), then the pair terms run over the list with no data-dependent branch (the
-    viscosity's switch is ``min(u_ab.r_ab, 0)``, and its two divisions are one)."""
+    viscosity's switch is ``min(u_ab.r_ab, 0)``, and its two divisions are one). The pair
+    terms are :mod:`sph.pair_terms`' (``av``: its :func:`~sph.pair_terms.av_factors`)."""
     kernel = _pair_sums_3d if dim == 3 else _pair_sums_2d
-    kernel(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, alpha, beta, c_s, use_av,
+    kernel(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, av[0], av[1], av[2],
            table, bounds, buf, acc, drho, float(rep_d0), float(rep_k), n_real if n_fluid < 0 else n_fluid)
 
 

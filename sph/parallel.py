@@ -1,14 +1,14 @@
 """SPH over MPI ranks: recursive coordinate bisection, halos of width 2h, global step size.
 
-Every rank builds the scene (all ranks read the same file), cuts the fluid into boxes by
+Every rank is handed the same particles (the coupler: every rank reads the scene), cuts them into boxes by
 recursive coordinate bisection (at each level the ranks are halved and the particles split
 at the matching quantile along the longest axis of their bounding box; outer faces are
 open, so every point has exactly one owner) and keeps its own particles. Each force
 evaluation (two per step) first sends every rank the own particles within 2.1h of its box
-(2h and a skin for the predictor's move; wider with mode-B sphere ghosts, whose parent may
-be up to 2h + 2 min(2h, r_s) away) (the halo: position, velocity, density, mass); the halo
-takes part in the pair sums, the
-wall ghosts and the mode-B sphere ghosts as neighbours only, so each rank gets the rates of
+(2h and a skin for the predictor's move; wider by the force hook's ``halo_reach``, e.g. the
+coupler's mode-B sphere ghosts, whose parent may be up to 2h + 2 min(2h, r_s) away) (the
+halo: position, velocity, density, mass); the halo takes part in the pair sums, the wall
+ghosts and the hook's forces (mode-B sphere ghosts) as neighbours only, so each rank gets the rates of
 its own particles exactly as one process would, up to summation order. The (P6) step uses
 the global largest speed and acceleration (``allreduce`` MAX), so all ranks take the same
 step. After every step, particles that crossed into another box move there; every
@@ -18,8 +18,8 @@ positions (a sample of about 20 000), each weighted by its rank's measured cost 
 particle (particles near walls cost more: they carry wall ghosts); then only the particles
 whose owner changed move.
 
-The fluid's force and torque on the spheres are summed over ranks (``allreduce``) before
-they go to the DEM (:meth:`DistributedFluid.reduce_load`). Output is gathered to rank 0 in
+A hook's per-rank results (the coupler's force and torque on the spheres) are summed over
+ranks with :meth:`DistributedFluid.reduce_load` (``allreduce``) before they are used. Output is gathered to rank 0 in
 particle-id order (:meth:`DistributedFluid.gathered`); rank 0 writes one file.
 """
 from __future__ import annotations
@@ -28,9 +28,11 @@ import time
 
 import numpy as np
 
-from coupler._numba import jit
+from ._numba import jit
 
-from .solver import FluidSolver
+from .params import FluidState, SPHParams
+from .solver import FluidSolver, StateMismatchError
+from .timestep import p6_step
 
 REBALANCE_EVERY = 25
 IMBALANCE = 1.05  # re-cut when the busiest rank computes 5 % longer than the mean
@@ -109,22 +111,19 @@ def near_box(x, box, width):
 
 
 class DistributedFluid(FluidSolver):
-    """The SPH solver on this rank's particles (see module doc); comm: an mpi4py communicator."""
+    """The SPH solver on this rank's particles (see module doc); every rank passes the same
+    ``params`` and ``state`` (all particles); comm: an mpi4py communicator."""
 
-    def __init__(self, scene, comm):
-        super().__init__(scene)
+    def __init__(self, params: SPHParams, state: FluidState, comm):
+        super().__init__(params, state)
         self.comm = comm
         self.rank, self.size = comm.Get_rank(), comm.Get_size()
         self.ids = np.arange(self.n, dtype=np.int64)
         self.n_global = self.n
         self.mass0 = float(self.m[0]) if self.n else 0.0  # rho0 s^d, the same for every particle
         # halo width: 2h, plus a skin for the predictor's move before migration (0.1 h: Mach 0.8
-        # at beta_s = 0.25), plus, with mode-B sphere ghosts, their reach: a ghost 2 delta_w
-        # inside its parent acts within 2h of itself, up to 2h + 2 min(2h, r_s) from the parent
+        # at beta_s = 0.25), plus the force hook's halo_reach (see local_particles)
         self.halo_width = 2.1 * self.h
-        cp = scene.coupling
-        if cp is not None and scene.plan.has("ghosts") and cp.ghost_mode == "B":
-            self.halo_width += 2.0 * min(2.0 * self.h, float(np.max(scene.spheres.radius)))
         self.halo_counts = []  # halo particles received per evaluation (for the benchmark)
         self._local = None  # (x, v, rho, m) buffers: own particles, then the halo
         self.comm_seconds = {"halo": 0.0, "migrate": 0.0, "reduce": 0.0}
@@ -176,7 +175,7 @@ class DistributedFluid(FluidSolver):
     def local_particles(self, x, v, rho):
         """Own particles, then the halo from every other rank (within 2h of this box)."""
         t0 = time.perf_counter()
-        width = self.halo_width
+        width = self.halo_width + (self.hook.halo_reach if self.hook is not None else 0.0)
         out = [None] * self.size
         for r in range(self.size):
             if r == self.rank:
@@ -211,13 +210,8 @@ class DistributedFluid(FluidSolver):
         t0 = time.perf_counter()
         both = np.array([K.max_speed(self.v, self.n), a_max], dtype=float)
         self.comm.Allreduce(MPI.IN_PLACE, both, op=MPI.MAX)  # one buffer reduction, no pickling
-        u, a_max = float(both[0]), float(both[1])
         self.comm_seconds["reduce"] += time.perf_counter() - t0
-        u_max = max(u, self.c_s)
-        dt = self.h / u_max
-        if a_max > 0.0:
-            dt = min(dt, float(np.sqrt(self.h / a_max)))
-        return self.beta_s * dt
+        return p6_step(self.h, self.c_s, self.beta_s, float(both[0]), float(both[1]))
 
     def first_runaway(self, x, v, rho) -> int:
         """The local runaway index, agreed on by all ranks (every rank stops together)."""
@@ -274,7 +268,7 @@ class DistributedFluid(FluidSolver):
                                      f"t = {self.time:g} s")
 
     def reduce_load(self, force: np.ndarray, torque: np.ndarray) -> None:
-        """Sum the fluid's force and torque on the spheres over ranks (in place)."""
+        """Sum a hook's per-rank force and torque arrays over ranks (in place)."""
         from mpi4py import MPI
         self.comm.Allreduce(MPI.IN_PLACE, force, op=MPI.SUM)
         self.comm.Allreduce(MPI.IN_PLACE, torque, op=MPI.SUM)
@@ -295,8 +289,7 @@ class DistributedFluid(FluidSolver):
         """Continue from a checkpoint's global arrays: cut them into boxes afresh (so the
         summation order, and hence the last bits, may differ from the interrupted run)."""
         if d["x"].shape[0] != self.n_global:
-            from coupler.checkpoint import CheckpointError
-            raise CheckpointError(f"the checkpoint has {d['x'].shape[0]} fluid particles, the scene {self.n_global}")
+            raise StateMismatchError(f"the checkpoint has {d['x'].shape[0]} fluid particles, the scene {self.n_global}")
         self.time, self.steps = float(d["time"]), int(d["steps"])
         self.last_dt, self.last_p6, self.last_a_max = float(d["last_dt"]), float(d["last_p6"]), float(d["last_a_max"])
         n = self.n_global

@@ -4,25 +4,32 @@ Time integration (SPEC section 1, Monaghan 1989): for phi in {r, u, rho},
 ``phi_h = phi_n + dt/2 F(phi_n)``, ``phi_h = phi_n + dt/2 F(phi_h)``,
 ``phi_{n+1} = 2 phi_h - phi_n``: two force evaluations a step.
 
-Step size (P6): ``dt = beta_s min(h / u_max, sqrt(h / a_max))``, ``u_max = max(max|u|, c_s)``
-(the paper's form), a_max the largest acceleration of the step's first evaluation (wall
-repulsion included). No physical viscosity is modelled, so there is no viscous bound.
+Step size (P6), :func:`sph.timestep.p6_step`: ``dt = beta_s min(h / u_max, sqrt(h / a_max))``,
+``u_max = max(max|u|, c_s)`` (the paper's form), a_max the largest acceleration of the step's
+first evaluation (wall repulsion included). No physical viscosity is modelled, so there is
+no viscous bound.
 
-Only the scene's SPH effects run: without ``artificial_viscosity`` the AV branch is never
-taken, without ``wall_ghosts`` no ghost is made, without ``wall_repulsion`` that kernel is
-not called, without ``gravity`` no body force is added (``counters`` records each).
+The solver takes its own parameters and arrays (:class:`sph.params.SPHParams`,
+:class:`sph.params.FluidState`) and imports nothing of the coupler; forces from outside the
+fluid (the coupler's spheres) come in through ``hook`` (:mod:`sph.hooks`).
+
+Only the switched-on effects run: without ``artificial_viscosity`` the AV terms are zero,
+without ``wall_ghosts`` no ghost is made, without ``wall_repulsion`` that law is skipped,
+with zero gravity no body force is added (``counters`` records each).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from coupler.scene import Scene
 from . import kernels as K
+from .hooks import CellSort, Evaluation, ForceHook
 from .kernel import EXP_TABLE, kernel_constants
+from .pair_terms import av_factors
+from .params import FluidState, SPHParams
+from .timestep import p6_step
 
 
 #: **[choice]** a fluid particle faster than this many sound speeds has run away (weakly
@@ -34,6 +41,10 @@ class RunawayError(FloatingPointError):
     """A fluid particle turned non-finite or faster than RUNAWAY_MACH c_s; the solver keeps
     the state before the step. The message names the particle, step, position and the
     acceleration each effect gave it."""
+
+
+class StateMismatchError(ValueError):
+    """A saved state that does not fit the solver (another particle count)."""
 
 
 @dataclass
@@ -48,32 +59,33 @@ class Rates:
 
 
 class FluidSolver:
-    """Weakly compressible SPH of a scene's fluid (see module doc)."""
+    """Weakly compressible SPH of the particles ``state`` with the settings ``params`` (see
+    module doc). ``FluidSolver(source)`` with one argument takes both from
+    ``source.fluid_setup()`` (the coupler's ``Scene`` has that method)."""
 
-    def __init__(self, scene: Scene):
-        fl = scene.fluid
-        if fl is None:
-            raise ValueError("the scene has no fluid")
-        plan = scene.plan
-        self.dim = scene.dimension
-        self.x = fl.position.copy()
-        self.v = fl.velocity.copy()
-        self.rho = fl.density.copy()
-        self.m = fl.mass.copy()
-        self.n = fl.count
-        self.h, self.c_s, self.rho0, self.B = fl.h, fl.c_s, fl.rho0, fl.B
-        self.alpha, self.beta, self.beta_s = fl.alpha, fl.beta, fl.beta_s
+    def __init__(self, params: SPHParams, state: FluidState | None = None):
+        if state is None:
+            params, state = params.fluid_setup()
+        self.params = params
+        self.dim = params.dim
+        self.x = np.array(state.position, dtype=float)
+        self.v = np.array(state.velocity, dtype=float)
+        self.rho = np.array(state.density, dtype=float)
+        self.m = np.array(state.mass, dtype=float)
+        self.n = state.count
+        self.h, self.c_s, self.rho0, self.B = params.h, params.c_s, params.rho0, params.B
+        self.alpha, self.beta, self.beta_s = params.alpha, params.beta, params.beta_s
         self.cw, self.cg = kernel_constants(self.h, self.dim)
-        self.use_av = plan.has("artificial_viscosity")
-        self.use_ghosts = plan.has("wall_ghosts")
-        self.use_repulsion = plan.has("wall_repulsion")
-        self.gravity = scene.gravity.copy() if plan.has("gravity") else np.zeros(3)
-        self.wall_p = np.ascontiguousarray(scene.walls.point, dtype=float).reshape(-1, 3)
-        self.wall_n = np.ascontiguousarray(scene.walls.normal, dtype=float).reshape(-1, 3)
-        self.wall_k, self.wall_d0 = fl.wall_k, fl.wall_d0
-        self.pair_d0 = fl.pair_d0 if plan.has("sph") else 0.0
-        self.hydro = fl.ghost_hydrostatic
-        self.no_slip = fl.no_slip
+        self.use_av = params.artificial_viscosity
+        self.use_ghosts = params.wall_ghosts
+        self.use_repulsion = params.wall_repulsion
+        self.gravity = params.gravity.copy()
+        self.wall_p = params.wall_points
+        self.wall_n = params.wall_normals
+        self.wall_k, self.wall_d0 = params.wall_k, params.wall_d0
+        self.pair_d0 = params.pair_d0
+        self.hydro = params.ghost_hydrostatic
+        self.no_slip = params.no_slip
         self.time = 0.0
         self.steps = 0
         self.last_dt = 0.0
@@ -90,10 +102,10 @@ class FluidSolver:
         self._turn = 0
         self._half = None
         self._out = [(np.zeros((0, 3)), np.zeros(0)), (np.zeros((0, 3)), np.zeros(0))]
-        #: fluid-solid forces, called in every evaluation after the pair sums as
-        #: solid(x, v, rho, p, m, n_own, n_all, order, cell_start, nc, lo, size, acc, drho): it
-        #: adds to acc and drho of the own particles (set by the coupler; None without spheres)
-        self.solid = None
+        #: forces from outside the fluid (:class:`sph.hooks.ForceHook`), called in every
+        #: evaluation after the pair sums; it adds to acc and drho of the own particles
+        #: (set by the coupler; None without spheres)
+        self.hook: ForceHook | None = None
         self.p = np.empty(self.n)
         self.acc = np.zeros((self.n, 3))  # the last evaluation's rates (see _outputs)
         self.drho = np.zeros(self.n)
@@ -163,13 +175,14 @@ class FluidSolver:
         if self._buf is None or self._buf.shape[0] != threads or self._buf.shape[1] < total:
             self._buf = np.empty((threads, max(total, self._cap), 4))
         acc, drho = self._outputs(n)
+        av = av_factors(self.alpha, self.beta, self.c_s, self.h, self.use_av)
         K.pair_sums_half(self.sx, self.sv, self.srho, self.spr, self.smr, self.sm, order, n, total, start, nc, lo,
-                         size, self.dim, self.h, self.cg, self.alpha, self.beta, self.c_s, self.use_av, EXP_TABLE,
-                         bounds, self._buf, acc, drho, self.pair_d0, self.wall_k, n_all)
+                         size, self.dim, self.h, self.cg, av, EXP_TABLE, bounds, self._buf, acc, drho, self.pair_d0,
+                         self.wall_k, n_all)
         if self.use_av:
             self.counters["artificial_viscosity"] += 1
-        if self.solid is not None:
-            self.solid(x, v, rho, self.p, m, n, n_all, order, start, nc, lo, size, acc, drho)
+        if self.hook is not None:
+            self.hook(Evaluation(x, v, rho, self.p, m, n, n_all, CellSort(order, start, nc, lo, size)), acc, drho)
         if self.use_repulsion:
             self.counters["wall_repulsion"] += 1
         if self.gravity.any():
@@ -186,16 +199,11 @@ class FluidSolver:
     # ---------------------------------------------------------------- stepping
     def p6_step(self, a_max: float) -> float:
         """(P6) step (s) for the current velocities and the given largest acceleration."""
-        u = float(K.max_speed(self.v, self.n))
-        u_max = max(u, self.c_s)
-        dt = self.h / u_max
-        if a_max > 0.0:
-            dt = min(dt, math.sqrt(self.h / a_max))
-        return self.beta_s * dt
+        return p6_step(self.h, self.c_s, self.beta_s, float(K.max_speed(self.v, self.n)), a_max)
 
     def step(self, dt_limit: float | None = None, dt_rule=None, at_half=None) -> float:
         """One predictor-corrector step; returns its dt (s). ``dt_limit`` caps it (to land
-        on an output time). The coupler passes ``dt_rule(dt_p6) -> dt`` (a step no larger than
+        on an output time). A coupled run passes ``dt_rule(dt_p6) -> dt`` (a step no larger than
         the (P6) one) and ``at_half(dt)``, called after the predictor, before the second
         evaluation (to move the spheres to the step's midpoint)."""
         x0, v0, r0 = self.x, self.v, self.rho
@@ -236,7 +244,8 @@ class FluidSolver:
         return int(K.first_runaway(x, v, rho, self.n, RUNAWAY_MACH * self.c_s))
 
     def reduce_load(self, force: np.ndarray, torque: np.ndarray) -> None:
-        """Sum the fluid's load on the spheres over processes (serial: nothing to do)."""
+        """Sum a hook's per-process force and torque arrays (the load on the spheres) over
+        processes, in place (serial: nothing to do)."""
 
     def gathered(self) -> dict:
         """Every particle's position, velocity, density and pressure, in particle order
@@ -247,10 +256,11 @@ class FluidSolver:
         """|acceleration| (m/s^2) of particle i at state (x, v, rho) from each effect: the
         change when that effect alone is switched off ("sph": the pressure sums alone)."""
         total = self.rates(x, v, rho).acc[i].copy()
-        saved = (self.use_av, self.use_ghosts, self.use_repulsion, self.gravity.copy(), self.solid)
+        saved = (self.use_av, self.use_ghosts, self.use_repulsion, self.gravity.copy(), self.hook)
         switches = {"artificial_viscosity": ("use_av", False), "wall_ghosts": ("use_ghosts", False),
-                    "wall_repulsion": ("use_repulsion", False), "gravity": ("gravity", np.zeros(3)),
-                    "coupling (mlj, ghosts, friction)": ("solid", None)}
+                    "wall_repulsion": ("use_repulsion", False), "gravity": ("gravity", np.zeros(3))}
+        if self.hook is not None:
+            switches[getattr(self.hook, "name", "hook")] = ("hook", None)
         out = {}
         try:
             for name, (attr, off) in switches.items():
@@ -261,10 +271,10 @@ class FluidSolver:
                 out[name] = float(np.linalg.norm(total - self.rates(x, v, rho).acc[i]))
                 setattr(self, attr, on)
             self.use_av = self.use_ghosts = self.use_repulsion = False
-            self.gravity, self.solid = np.zeros(3), None
+            self.gravity, self.hook = np.zeros(3), None
             out["sph (pressure)"] = float(np.linalg.norm(self.rates(x, v, rho).acc[i]))
         finally:
-            self.use_av, self.use_ghosts, self.use_repulsion, self.gravity, self.solid = saved
+            self.use_av, self.use_ghosts, self.use_repulsion, self.gravity, self.hook = saved
         return dict(sorted(out.items(), key=lambda kv: -kv[1]))
 
     def _runaway_report(self, i, x0, v0, r0, x1, v1, dt) -> str:
@@ -298,15 +308,14 @@ class FluidSolver:
 
     # ---------------------------------------------------------------- checkpoints
     def checkpoint_state(self) -> dict:
-        """The state the next step reads (for :mod:`coupler.checkpoint`)."""
+        """The state the next step reads (for checkpoints)."""
         return {"x": self.x, "v": self.v, "rho": self.rho, "time": self.time, "steps": self.steps,
                 "last_dt": self.last_dt, "last_p6": self.last_p6, "last_a_max": self.last_a_max}
 
     def restore_state(self, d: dict) -> None:
         """Continue from :meth:`checkpoint_state`'s arrays (bitwise)."""
         if d["x"].shape != self.x.shape:
-            from coupler.checkpoint import CheckpointError
-            raise CheckpointError(f"the checkpoint has {d['x'].shape[0]} fluid particles, the scene {self.n}")
+            raise StateMismatchError(f"the checkpoint has {d['x'].shape[0]} fluid particles, the scene {self.n}")
         self.x = np.ascontiguousarray(d["x"], dtype=float)
         self.v = np.ascontiguousarray(d["v"], dtype=float)
         self.rho = np.ascontiguousarray(d["rho"], dtype=float)

@@ -39,7 +39,7 @@ def count_pairs(solver) -> int:
 def run_one(n: int, threads: int, steps: int) -> dict:
     from sph.solver import FluidSolver
     numba.set_num_threads(threads)
-    solver = FluidSolver(dam_break(n))
+    solver = FluidSolver(*dam_break(n).fluid_setup())
     for _ in range(3):
         solver.step()
     t0 = time.perf_counter()

@@ -23,6 +23,10 @@ friction and there are no ghost-ghost pairs. Every force on a real particle from
 (MLJ, friction, its ghost pairs) is added with opposite sign to sphere j's force, with the
 torque about c_j from the lever arm x - c_j: momentum and angular momentum balance to
 round-off (tests/coupler/coupling/test_kernels.py).
+
+The fluid-ghost pair terms are the fluid's own (:mod:`sph.pair_terms`: kernel gradient,
+pressure, AV, continuity), as are the MLJ law's quartic and the inverse Tait law of the
+ghost density (:mod:`sph.eos`): one place for each term.
 """
 from __future__ import annotations
 
@@ -30,13 +34,19 @@ import math
 
 import numpy as np
 
+from sph.eos import tait_density
+from sph.pair_terms import grad_factor, mlj_law, pair_coefficients
+
 from .._numba import jit
 
 # flags
-G_MLJ, G_FRICTION, G_GHOSTS, G_HYDRO, G_AV, G_DIM = range(6)
+G_MLJ, G_FRICTION, G_GHOSTS, G_HYDRO, G_DIM = range(5)
+N_FLAGS = 5
 GHOSTS_NONE, GHOSTS_A, GHOSTS_B = 0, 1, 2
-# float parameters
-P_H, P_CG, P_ALPHA, P_BETA, P_CS, P_MUS, P_ISLOPE, P_RHO0, P_B, P_TSCALE = range(10)
+# float parameters: P_AVA, P_AVB, P_EPS are sph.pair_terms.av_factors, P_TSCALE its table_scale,
+# P_INVB = 1/B
+P_H, P_CG, P_AVA, P_AVB, P_EPS, P_MUS, P_ISLOPE, P_RHO0, P_INVB, P_TSCALE = range(10)
+N_PAR = 10
 # counters
 C_MLJ, C_FRICTION, C_GHOSTS, C_GHOST_PAIRS, C_INSIDE = range(5)
 N_COUNTS = 5
@@ -79,29 +89,21 @@ def _react(f_s, t_s, j, rx, ry, rz, fx, fy, fz):
 
 
 @jit
-def _pair(xb, yb, zb, ub, vb, wb, rhob, prb, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, par, flags, table, out):
-    """The SPH pair terms of real particle b with a ghost g (SPEC P2, P3 and Monaghan AV):
-    writes b's acceleration (out[0:3]) and density-rate sum term (out[3], to be multiplied
-    by rho_b); returns False if the pair is beyond 2h."""
+def _pair(xb, yb, zb, ub, vb, wb, rhob, prb, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, par, table, out):
+    """The SPH pair terms (:func:`sph.pair_terms.pair_coefficients`) of real particle b with
+    a ghost g of mass mg: writes b's acceleration (out[0:3]) and density-rate sum term
+    (out[3], to be multiplied by rho_b); returns False if the pair is beyond 2h."""
     h = par[P_H]
     dx, dy, dz = xb - gx, yb - gy, zb - gz
     r2 = dx * dx + dy * dy + dz * dz
-    h2 = h * h
-    if r2 >= 4.0 * h2:
+    if r2 >= 4.0 * h * h:
         return False
-    t = r2 / h2 * par[P_TSCALE]
-    k = int(t)
-    f = t - k
-    grad = par[P_CG] * (table[k] + f * (table[k + 1] - table[k]))
-    vr = ((ub - gu) * dx + (vb - gv) * dy + (wb - gw_) * dz) * grad
-    coef = prb + prg
-    if flags[G_AV] and vr > 0.0:  # approaching (grad < 0)
-        mu = h * vr / (grad * (r2 + 0.01 * h2))
-        coef += (-par[P_ALPHA] * par[P_CS] * mu + par[P_BETA] * mu * mu) / (0.5 * (rhob + rhog))
-    coef *= grad * mg
-    out[0] = -coef * dx
-    out[1] = -coef * dy
-    out[2] = -coef * dz
+    gw = grad_factor(r2, par[P_TSCALE], par[P_CG], table)
+    w = (ub - gu) * dx + (vb - gv) * dy + (wb - gw_) * dz
+    coef, vr = pair_coefficients(r2, w, gw, prb, prg, rhob, rhog, par[P_AVA], par[P_AVB], par[P_EPS])
+    out[0] = -coef * mg * dx
+    out[1] = -coef * mg * dy
+    out[2] = -coef * mg * dz
     out[3] = mg / rhog * vr
     return True
 
@@ -173,8 +175,7 @@ def solid_forces(x, v, rho, p, m, n, n_all, order, start, nc, lo, size, centre, 
                     un = ux * ex + uy * ey + uz * ez
                     fx = fy = fz = 0.0  # force (N) on particle a from sphere j
                     if use_mlj and own and dw < d0[j]:
-                        qq = (d0[j] - dw) / (d0[j] + rs)
-                        fn = k_mlj[j] * qq * qq * qq * qq
+                        fn = mlj_law(k_mlj[j], d0[j] - dw, d0[j] + rs)
                         fx += fn * ex
                         fy += fn * ey
                         fz += fn * ez
@@ -205,14 +206,12 @@ def solid_forces(x, v, rho, p, m, n, n_all, order, start, nc, lo, size, centre, 
                                 # p' = p + rho (g - a_s).(x' - x), x' - x = -2 dw e
                                 pg += rho[a] * -2.0 * dw * ((grav[0] - a_s[j, 0]) * ex + (grav[1] - a_s[j, 1]) * ey
                                                              + (grav[2] - a_s[j, 2]) * ez)
-                                ratio = 1.0 + pg / par[P_B]
-                                if ratio > 0.0:
-                                    rhog = par[P_RHO0] * ratio ** (1.0 / 7.0)
+                                rhog = tait_density(pg, par[P_RHO0], par[P_INVB], rho[a])
                             prg = pg / (rhog * rhog)
                             if mode == GHOSTS_A:
                                 if _pair(x[a, 0], x[a, 1], x[a, 2], v[a, 0], v[a, 1], v[a, 2], rho[a],
                                          p[a] / (rho[a] * rho[a]), gx, gy, gz, gu, gv, gw_, rhog, prg, m[a], par,
-                                         flags, table, out):
+                                         table, out):
                                     counts[C_GHOST_PAIRS] += 1
                                     fx += m[a] * out[0]
                                     fy += m[a] * out[1]
@@ -251,7 +250,7 @@ def _layer_ghost(j, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, ex, ey, ez, x, v, rh
                 if bx * ex + by * ey + bz * ez <= 0.0:  # the other side of the sphere
                     continue
                 if not _pair(x[b, 0], x[b, 1], x[b, 2], v[b, 0], v[b, 1], v[b, 2], rho[b], p[b] / (rho[b] * rho[b]),
-                             gx, gy, gz, gu, gv, gw_, rhog, prg, mg, par, flags, table, out):
+                             gx, gy, gz, gu, gv, gw_, rhog, prg, mg, par, table, out):
                     continue
                 counts[C_GHOST_PAIRS] += 1
                 acc[b, 0] += out[0]

@@ -1,4 +1,5 @@
-"""The fluid-solid hook the SPH solver calls in every force evaluation.
+"""The fluid-solid hook the SPH solver calls in every force evaluation
+(:class:`sph.hooks.ForceHook`: forces on the own particles in, the load on spheres kept).
 
 It holds the sphere kinematics the fluid should see at that evaluation (set by the
 coupled stepper), calls :func:`coupler.coupling.kernels.solid_forces`, and keeps the
@@ -8,14 +9,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from sph.kernel import EXP_TABLE, TABLE_SCALE, kernel_constants
+from sph.hooks import CellSort, Evaluation
+from sph.kernel import EXP_TABLE, kernel_constants
+from sph.pair_terms import av_factors, table_scale
 
 from ..scene import Scene
 from . import kernels as K
 
 
 class SolidLoad:
-    """Fluid-sphere forces of a scene's coupling effects (``mlj``, ``ghosts``, ``friction``)."""
+    """Fluid-sphere forces of a scene's coupling effects (``mlj``, ``ghosts``, ``friction``),
+    as the fluid solver's force hook."""
+
+    #: how a runaway report names this hook's share of a particle's acceleration
+    name = "coupling (mlj, ghosts, friction)"
 
     def __init__(self, scene: Scene, radius: np.ndarray):
         fl, cp, plan = scene.fluid, scene.coupling, scene.plan
@@ -34,20 +41,26 @@ class SolidLoad:
         self.wall_n = np.ascontiguousarray(scene.walls.normal, dtype=float).reshape(-1, 3)
         self.gravity = scene.gravity.astype(float).copy() if plan.has("gravity") else np.zeros(3)
         _, cg = kernel_constants(fl.h, scene.dimension)
-        par = np.zeros(10)
-        par[K.P_H], par[K.P_CG], par[K.P_ALPHA], par[K.P_BETA] = fl.h, cg, fl.alpha, fl.beta
-        par[K.P_CS], par[K.P_MUS], par[K.P_ISLOPE] = fl.c_s, cp.mu_s, cp.friction_slope
-        par[K.P_RHO0], par[K.P_B], par[K.P_TSCALE] = fl.rho0, fl.B, TABLE_SCALE
+        par = np.zeros(K.N_PAR)
+        par[K.P_H], par[K.P_CG], par[K.P_TSCALE] = fl.h, cg, table_scale(fl.h)
+        par[K.P_AVA], par[K.P_AVB], par[K.P_EPS] = av_factors(fl.alpha, fl.beta, fl.c_s, fl.h,
+                                                             plan.has("artificial_viscosity"))
+        par[K.P_MUS], par[K.P_ISLOPE] = cp.mu_s, cp.friction_slope
+        par[K.P_RHO0], par[K.P_INVB] = fl.rho0, 1.0 / fl.B
         self.par = par
-        flags = np.zeros(6, dtype=np.int64)
+        flags = np.zeros(K.N_FLAGS, dtype=np.int64)
         flags[K.G_MLJ] = plan.has("mlj")
         flags[K.G_FRICTION] = plan.has("friction")
         flags[K.G_GHOSTS] = (K.GHOSTS_NONE if not plan.has("ghosts")
                              else K.GHOSTS_A if cp.ghost_mode == "A" else K.GHOSTS_B)
         flags[K.G_HYDRO] = cp.ghost_hydrostatic
-        flags[K.G_AV] = plan.has("artificial_viscosity")
         flags[K.G_DIM] = scene.dimension
         self.flags = flags
+        #: how much further than 2h from a rank's box the forces read halo particles (m): a
+        #: mode-B ghost 2 delta_w inside its parent acts within 2h of itself, up to
+        #: 2h + 2 min(2h, r_s) from the parent
+        self.halo_reach = (2.0 * min(2.0 * fl.h, float(np.max(self.radius)))
+                           if flags[K.G_GHOSTS] == K.GHOSTS_B and n else 0.0)
         self.counts = np.zeros(K.N_COUNTS, dtype=np.int64)
         self.calls = 0
 
@@ -59,10 +72,13 @@ class SolidLoad:
         self.omega[:] = omega
         self.accel[:] = 0.0 if accel is None else accel
 
-    def __call__(self, x, v, rho, p, m, n, n_all, order, start, nc, lo, size, acc, drho) -> None:
-        K.solid_forces(x, v, rho, p, m, n, n_all, order, start, nc, lo, size, self.centre, self.velocity, self.omega,
-                       self.accel, self.radius, self.k, self.d0, self.d_visc, self.wall_p, self.wall_n, self.gravity,
-                       self.par, self.flags, EXP_TABLE, acc, drho, self.force, self.torque, self.counts)
+    def __call__(self, ev: Evaluation, acc: np.ndarray, drho: np.ndarray) -> None:
+        """Add the sphere forces to the own particles' acc, drho; keep the load on the spheres."""
+        c = ev.cells
+        K.solid_forces(ev.x, ev.v, ev.rho, ev.p, ev.m, ev.n_own, ev.n_all, c.order, c.start, c.nc, c.lo, c.size,
+                       self.centre, self.velocity, self.omega, self.accel, self.radius, self.k, self.d0, self.d_visc,
+                       self.wall_p, self.wall_n, self.gravity, self.par, self.flags, EXP_TABLE, acc, drho,
+                       self.force, self.torque, self.counts)
         self.calls += 1
 
     def evaluate(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray, p: np.ndarray, m: np.ndarray,
@@ -72,10 +88,10 @@ class SolidLoad:
         the sphere loads are left in ``force`` and ``torque``."""
         from sph.kernels import cell_sort
         n = int(x.shape[0])
-        order, start, nc, lo, size = cell_sort(x, n, 2.0 * h, dim)
+        cells = CellSort(*cell_sort(x, n, 2.0 * h, dim))
         acc = np.zeros((n, 3))
         drho = np.zeros(n)
-        self(x, v, rho, p, m, n, n, order, start, nc, lo, size, acc, drho)
+        self(Evaluation(x, v, rho, p, m, n, n, cells), acc, drho)
         return acc, drho
 
     def counters(self) -> dict[str, int]:

@@ -45,14 +45,15 @@ from .solid import SolidLoad
 
 
 class _TimedSolid:
-    """Wraps the fluid-solid hook to time it."""
+    """Wraps the fluid-solid hook (:class:`sph.hooks.ForceHook`) to time it."""
 
     def __init__(self, solid: SolidLoad, timers: dict):
         self.solid, self.timers = solid, timers
+        self.name, self.halo_reach = solid.name, solid.halo_reach
 
-    def __call__(self, *args) -> None:
+    def __call__(self, ev, acc, drho) -> None:
         t = time.perf_counter()
-        self.solid(*args)
+        self.solid(ev, acc, drho)
         self.timers["solid"] += time.perf_counter() - t
 
 
@@ -65,11 +66,11 @@ class CoupledStepper:
         self.backend = backend
         self.dem_dt = float(dem_dt)
         self.mode = scene.coupling.mode
-        self.fluid = fluid if fluid is not None else FluidSolver(scene)
+        self.fluid = fluid if fluid is not None else FluidSolver(*scene.fluid_setup())
         st = backend.state()
         self.solid = SolidLoad(scene, st.radius)
         self.timers = {"sph": 0.0, "solid": 0.0, "dem": 0.0, "exchange": 0.0}
-        self.fluid.solid = _TimedSolid(self.solid, self.timers)
+        self.fluid.hook = _TimedSolid(self.solid, self.timers)
         self.free = ~np.asarray(scene.spheres.fixed, dtype=bool)
         self.dt_mlj = self.mlj_step(scene)
         self.steps = 0

@@ -149,6 +149,12 @@ class Scene:
     source: str = "scene"
     raw: dict = field(default_factory=dict, repr=False)
 
+    def fluid_setup(self):
+        """(SPHParams, FluidState) of the fluid solver (:mod:`coupler.scene.fluid_setup`):
+        ``sph.solver.FluidSolver(scene)`` calls this."""
+        from .fluid_setup import fluid_setup
+        return fluid_setup(self)
+
     @property
     def output_interval(self) -> float:
         """Time between output frames (s)."""

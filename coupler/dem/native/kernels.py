@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from ..._numba import jit
-from ...cells import cell_grid
+from sph.cells import cell_grid
 
 def max_contacts(radius_ratio: float, dim: int, n: int) -> int:
     """Contact-history slots per sphere: enough for a sphere radius_ratio times the smallest

@@ -1,4 +1,7 @@
-"""Cell-grid helpers shared by the DEM neighbour list and the SPH cell sort (Numba)."""
+"""Cell-grid helpers of the SPH cell sort, also used by the DEM neighbour list (Numba).
+
+They live in :mod:`sph` because the fluid solver must stand on its own; the coupler's DEM
+imports them from here."""
 from __future__ import annotations
 
 import math

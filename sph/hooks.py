@@ -1,0 +1,55 @@
+"""How the fluid step calls forces from outside the fluid (the coupler's spheres), without
+knowing what they are.
+
+After the pair sums of every force evaluation the solver calls its ``hook`` (if set) with
+an :class:`Evaluation`: the particles the evaluation saw (own first, then another rank's
+halo), their pressures and the evaluation's cell sort. The hook adds its accelerations
+(m/s^2) and density rates (kg/m^3/s) to the own particles' ``acc`` and ``drho``, and keeps
+whatever it computes for itself (the coupler: the load on every sphere). It must not move
+or reorder particles.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+
+class CellSort(NamedTuple):
+    """The evaluation's cell list (:func:`sph.kernels.cell_sort_two`): ``order`` (particle
+    index by cell; indices >= n_all are wall ghosts), ``start`` (offsets per cell, ncells + 1),
+    ``nc`` cells per axis (3,), grid origin ``lo`` (3,, m) and cell ``size`` (m, >= 2h)."""
+
+    order: np.ndarray
+    start: np.ndarray
+    nc: np.ndarray
+    lo: np.ndarray
+    size: float
+
+
+class Evaluation(NamedTuple):
+    """The particles one force evaluation saw: x, v (n_all, 3), rho, p (Tait pressure), m
+    (n_all,); the first ``n_own`` are this process's own (the only ones whose rates count),
+    the rest another rank's halo; ``cells``: the evaluation's :class:`CellSort`."""
+
+    x: np.ndarray
+    v: np.ndarray
+    rho: np.ndarray
+    p: np.ndarray
+    m: np.ndarray
+    n_own: int
+    n_all: int
+    cells: CellSort
+
+
+class ForceHook(Protocol):
+    """Forces on the fluid from outside it (see module doc).
+
+    ``name``: how a runaway report names its share of a particle's acceleration;
+    ``halo_reach`` (m): how much further than 2h from a rank's box its forces read halo
+    particles (the distributed solver widens the halo by that much)."""
+
+    name: str
+    halo_reach: float
+
+    def __call__(self, ev: Evaluation, acc: np.ndarray, drho: np.ndarray) -> None: ...
