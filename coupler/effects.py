@@ -85,6 +85,15 @@ register(Effect(
     requires_any=("sph",), requires_walls=True))
 
 register(Effect(
+    "laminar_viscosity", "sph", "force",
+    "physical viscosity nu (sph.nu, water 1e-6 m^2/s): Morris / Lo & Shao operator on every pair (SPEC 6)",
+    requires_any=("sph",)))
+register(Effect(
+    "density_diffusion", "sph", "force",
+    "delta-SPH density diffusion with the hydrostatic correction (sph.delta, default 0.1; SPEC 6)",
+    requires_any=("sph",)))
+
+register(Effect(
     "mlj", "coupling", "force",
     "modified Lennard-Jones repulsion of sphere surfaces on fluid particles, opposite force on the sphere (P17)",
     requires_any=("sph",), requires_fluid=True))

@@ -46,7 +46,7 @@ from ._numba import jit, jit_inline, jit_par
 from .cells import extend_box, grid_of_box
 from .eos import tait_density, tait_pressure
 from .kernel import TABLE_SCALE
-from .pair_terms import grad_factor, mlj_law, pair_coefficients
+from .pair_terms import diffusion_term, grad_factor, mlj_law, pair_coefficients, viscous_coefficient
 
 # the pair loop: contractions and reassociation allowed (no NaN/inf tricks are relied on)
 jit_fast = numba.njit(cache=True, nogil=True, parallel=True, error_model="numpy",
@@ -150,8 +150,8 @@ def _near_a_wall(x, i, wall_p, wall_n, reach):
 
 
 @jit_inline
-def _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rho0, inv_b, no_slip, near, write, g, out_x,
-               out_v, out_rho, out_p, out_m):
+def _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, wall_u, reach, grav, hydro, rho0, inv_b, no_slip, near, write, g,
+               out_x, out_v, out_rho, out_p, out_m):
     """The mirror ghosts of particle i (see :func:`wall_ghosts`), written from slot g
     on when ``write``; returns how many it has. ``near``: scratch of at least 16 ints;
     ``inv_b``: 1/B (a division here, with its zero check, measured 6x slower for the loop)."""
@@ -181,6 +181,8 @@ def _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rho0, inv
             continue
         gx, gy, gz = x[i, 0], x[i, 1], x[i, 2]
         vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+        ux = uy = uz = 0.0  # the mean velocity of the subset's walls
+        nsub = 0
         for a in range(cnt):
             if not (mask >> a) & 1:
                 continue
@@ -190,10 +192,15 @@ def _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rho0, inv
             gx -= 2.0 * dk * nx
             gy -= 2.0 * dk * ny
             gz -= 2.0 * dk * nz
-            vn = vx * nx + vy * ny + vz * nz
+            # normal velocity relative to the wall reversed
+            vn = (vx - wall_u[k, 0]) * nx + (vy - wall_u[k, 1]) * ny + (vz - wall_u[k, 2]) * nz
             vx -= 2.0 * vn * nx
             vy -= 2.0 * vn * ny
             vz -= 2.0 * vn * nz
+            ux += wall_u[k, 0]
+            uy += wall_u[k, 1]
+            uz += wall_u[k, 2]
+            nsub += 1
         inside = True
         for k in range(nw):
             if _dot_wall(gx, gy, gz, wall_p, wall_n, k) <= 0.0:
@@ -203,8 +210,10 @@ def _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rho0, inv
             continue
         if write:
             q = g + made
-            if no_slip:  # tangential reversed too: the ghost moves against its parent
-                vx, vy, vz = -v[i, 0], -v[i, 1], -v[i, 2]
+            if no_slip:  # Adami et al. 2012: 2 u_w - u_f, the wall moving at the subset's mean
+                vx = 2.0 * ux / nsub - v[i, 0]
+                vy = 2.0 * uy / nsub - v[i, 1]
+                vz = 2.0 * uz / nsub - v[i, 2]
             out_x[q, 0], out_x[q, 1], out_x[q, 2] = gx, gy, gz
             out_v[q, 0], out_v[q, 1], out_v[q, 2] = vx, vy, vz
             pg = p[i]
@@ -234,13 +243,13 @@ def count_wall_ghosts(parents, x, wall_p, wall_n, reach):
     unused = np.zeros(1)
     g = 0
     for i in parents:
-        g += _ghosts_of(i, x, x, unused, unused, unused, wall_p, wall_n, reach, unused, False, 1.0, 1.0, False, near,
-                        False, g, x, x, unused, unused, unused)
+        g += _ghosts_of(i, x, x, unused, unused, unused, wall_p, wall_n, wall_n, reach, unused, False, 1.0, 1.0, False,
+                        near, False, g, x, x, unused, unused, unused)
     return g
 
 
 @jit
-def wall_ghosts(parents, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rho0, B, no_slip, out_x, out_v,
+def wall_ghosts(parents, x, v, rho, p, m, wall_p, wall_n, wall_u, reach, grav, hydro, rho0, B, no_slip, out_x, out_v,
                 out_rho, out_p, out_m):
     """Write the mirror ghosts of the particles ``parents`` (from :func:`near_walls`) across
     the plane walls into out_*, in the order of their parents (:func:`count_wall_ghosts`
@@ -251,16 +260,124 @@ def wall_ghosts(parents, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rh
     corner: the faces, edges and the corner itself), each reflected across every wall of its
     subset in turn. Non-perpendicular pairs get no combined ghost, and a ghost that would lie
     on the fluid side of every wall is dropped (SPEC section 3). Ghost properties: position
-    and velocity mirrored (normal component reversed; with ``no_slip`` the whole velocity
-    reversed), same mass, pressure ``p + rho g.(x' - x)`` when ``hydro`` (hydrostatic
+    and velocity mirrored (the normal component relative to the wall's velocity ``wall_u``
+    reversed: free slip; with ``no_slip`` Adami et al.'s ``2 u_w - u_f``, u_w the mean velocity
+    of the ghost's walls: the wall shears the fluid through the viscous terms), same mass, pressure ``p + rho g.(x' - x)`` when ``hydro`` (hydrostatic
     correction) else p, density from the inverse Tait law."""
     near = np.empty(16, dtype=np.int64)
     inv_b = 1.0 / B
     g = 0
     for i in parents:
-        g += _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, reach, grav, hydro, rho0, inv_b, no_slip, near, True, g,
-                        out_x, out_v, out_rho, out_p, out_m)
+        g += _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, wall_u, reach, grav, hydro, rho0, inv_b, no_slip, near,
+                        True, g, out_x, out_v, out_rho, out_p, out_m)
     return g
+
+
+@jit_inline
+def _image_shifts(px, py, pz, lo, hi, periodic, reach, sh):
+    """Per axis, the shift (m) that carries a point within ``reach`` of a periodic face to the
+    far side (+L near lo, -L near hi, else 0) into sh (3,); returns how many are non-zero."""
+    c = 0
+    for k in range(3):
+        sh[k] = 0.0
+        if periodic[k]:
+            q = px if k == 0 else (py if k == 1 else pz)
+            period = hi[k] - lo[k]
+            if q < lo[k] + reach:
+                sh[k] = period
+                c += 1
+            elif q > hi[k] - reach:
+                sh[k] = -period
+                c += 1
+    return c
+
+
+@jit
+def count_periodic_images(x, n, gx, ng, lo, hi, periodic, reach):
+    """How many images :func:`periodic_images` makes of the first n of x and ng of gx."""
+    sh = np.zeros(3)
+    total = 0
+    for i in range(n + ng):
+        if i < n:
+            c = _image_shifts(x[i, 0], x[i, 1], x[i, 2], lo, hi, periodic, reach, sh)
+        else:
+            c = _image_shifts(gx[i - n, 0], gx[i - n, 1], gx[i - n, 2], lo, hi, periodic, reach, sh)
+        total += (1 << c) - 1
+    return total
+
+
+@jit
+def periodic_images(x, v, rho, p, m, n, gx, gv, grho, gp, gm, ng, lo, hi, periodic, reach):
+    """Periodic boundaries (SPEC section 6) by images: every point within ``reach`` (2h) of a
+    periodic face of the box [lo, hi] (the first n particles, own and halo, and the ng wall
+    ghosts) is copied, with its velocity, density, pressure and mass, across that face, and
+    across every combination of such faces (edges and corners of a doubly or triply periodic
+    box); the images are written into gx.. after the wall ghosts (from index ng on) and take
+    part in the pair sums as neighbours only, like the wall ghosts, so each particle sees its
+    minimum-image neighbours across the boundary. Returns how many were written."""
+    sh = np.zeros(3)
+    at = ng
+    for i in range(n + ng):
+        if i < n:
+            px, py, pz = x[i, 0], x[i, 1], x[i, 2]
+        else:
+            px, py, pz = gx[i - n, 0], gx[i - n, 1], gx[i - n, 2]
+        c = _image_shifts(px, py, pz, lo, hi, periodic, reach, sh)
+        if c == 0:
+            continue
+        for mask in range(1, 8):
+            ok = True
+            ox, oy, oz = 0.0, 0.0, 0.0
+            for k in range(3):
+                if (mask >> k) & 1:
+                    if sh[k] == 0.0:
+                        ok = False
+                        break
+                    if k == 0:
+                        ox = sh[0]
+                    elif k == 1:
+                        oy = sh[1]
+                    else:
+                        oz = sh[2]
+            if not ok:
+                continue
+            gx[at, 0], gx[at, 1], gx[at, 2] = px + ox, py + oy, pz + oz
+            if i < n:
+                gv[at, 0], gv[at, 1], gv[at, 2] = v[i, 0], v[i, 1], v[i, 2]
+                grho[at], gp[at], gm[at] = rho[i], p[i], m[i]
+            else:
+                j = i - n
+                gv[at, 0], gv[at, 1], gv[at, 2] = gv[j, 0], gv[j, 1], gv[j, 2]
+                grho[at], gp[at], gm[at] = grho[j], gp[j], gm[j]
+            at += 1
+    return at - ng
+
+
+@jit_par
+def wrap_periodic(x, n, lo, hi, periodic):
+    """Put the first n positions back into [lo, hi) along the periodic axes (a particle
+    moves far less than a period in a step)."""
+    for i in numba.prange(n):
+        for k in range(3):
+            if periodic[k]:
+                period = hi[k] - lo[k]
+                if x[i, k] < lo[k]:
+                    x[i, k] += period
+                elif x[i, k] >= hi[k]:
+                    x[i, k] -= period
+
+
+@jit_par
+def dynamic_density(xs, rhos, total, grav, surface, rho0, inv_b, out):
+    """The density less its hydrostatic part (Fourtakas et al. 2019) of the first ``total``
+    cell-ordered particles: ``rho - rho_H(x)``, ``rho_H`` the Tait density at the hydrostatic
+    pressure ``rho0 g.(x - surface)`` (``surface``: a point of the free surface at rest; g
+    without its periodic components). Density diffusion acts on this part only, so water at
+    rest under gravity does not diffuse (:mod:`sph.pair_terms`)."""
+    for q in numba.prange(total):
+        ph = rho0 * (grav[0] * (xs[q, 0] - surface[0]) + grav[1] * (xs[q, 1] - surface[1])
+                     + grav[2] * (xs[q, 2] - surface[2]))
+        out[q] = rhos[q] - tait_density(ph, rho0, inv_b, rho0)
 
 
 @jit_par
@@ -374,7 +491,7 @@ def _pair_sums_kernel(three_d: bool):
 
     @jit_fast
     def pair_sums(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, av_a, av_b,
-                  eps, table, bounds, buf, acc, drho, rep_d0, rep_k, n_fluid):
+                  eps, table, bounds, buf, acc, drho, rep_d0, rep_k, n_fluid, nu4, dd, rts):
         """The kernel of :func:`pair_sums_half` for one dimension."""
         chunks = bounds.shape[0] - 1
         h2 = h * h
@@ -385,6 +502,8 @@ def _pair_sums_kernel(three_d: bool):
         cut2 = 4.0 * h2 * (1.0 + 1e-9)
         scale = TABLE_SCALE / h2
         rep2 = rep_d0 * rep_d0
+        visc = nu4 != 0.0  # laminar viscosity (sph.pair_terms)
+        diffuse = dd != 0.0  # density diffusion: its sum in buf[..., 4] (buf is 5 wide then)
         # thread t writes only to the particles of its cells and of the cells its forward
         # stencil reaches (up to one row, or one plane and row, past its last cell): that
         # window of buf[t] is zeroed and summed, not all N (which would cost threads x N)
@@ -402,6 +521,8 @@ def _pair_sums_kernel(three_d: bool):
                 buf[t, q, 1] = 0.0
                 buf[t, q, 2] = 0.0
                 buf[t, q, 3] = 0.0
+                if diffuse:
+                    buf[t, q, 4] = 0.0
             for c in range(bounds[t], bounds[t + 1]):
                 cx = c % nc[0]
                 cy = (c // nc[0]) % nc[1]
@@ -449,11 +570,16 @@ def _pair_sums_kernel(three_d: bool):
                     rhoa = rhos[a]
                     ma = ms[a]
                     mra = mrs[a]
+                    rta = rts[a]
                     ax = 0.0
                     ay = 0.0
                     az = 0.0
                     dr = 0.0
+                    da = 0.0
                     dz = 0.0
+                    duz = 0.0
+                    kv = 0.0
+                    dd_t = 0.0
                     for j in range(k):
                         b = lst[j]
                         ob = order[b]
@@ -462,14 +588,21 @@ def _pair_sums_kernel(three_d: bool):
                             continue
                         dx = xa - xs[b, 0]
                         dy = ya - xs[b, 1]
+                        dux = vxa - vs[b, 0]
+                        duy = vya - vs[b, 1]
                         r2 = dx * dx + dy * dy
-                        w = (vxa - vs[b, 0]) * dx + (vya - vs[b, 1]) * dy
+                        w = dux * dx + duy * dy
                         if three_d:
                             dz = za - xs[b, 2]
+                            duz = vza - vs[b, 2]
                             r2 += dz * dz
-                            w += (vza - vs[b, 2]) * dz
+                            w += duz * dz
                         gw = grad_factor(r2, scale, cg, table)
                         coef, vr = pair_coefficients(r2, w, gw, pra, prs[b], rhoa, rhos[b], av_a, av_b, eps)
+                        if visc:
+                            kv = viscous_coefficient(r2, gw, rhoa, rhos[b], nu4, eps)
+                        if diffuse:
+                            dd_t = diffusion_term(r2, gw, rta, rts[b], dd, eps)
                         if r2 < rep2 and fa and ob < n_fluid:  # near-coincident fluid pair
                             _repel(r2, dx, dy, dz, rep_d0, rep_k, ma, ms[b], ra, rb, t, a, b, buf, three_d)
                         if ra:
@@ -479,6 +612,14 @@ def _pair_sums_kernel(three_d: bool):
                             if three_d:
                                 az -= cb * dz
                             dr += mrs[b] * vr
+                            if visc:
+                                kb = kv * ms[b]
+                                ax += kb * dux
+                                ay += kb * duy
+                                if three_d:
+                                    az += kb * duz
+                            if diffuse:
+                                da += mrs[b] * dd_t
                         if rb:
                             ca = coef * ma
                             buf[t, b, 0] += ca * dx
@@ -486,10 +627,20 @@ def _pair_sums_kernel(three_d: bool):
                             if three_d:
                                 buf[t, b, 2] += ca * dz
                             buf[t, b, 3] += mra * vr
+                            if visc:
+                                ka = kv * ma
+                                buf[t, b, 0] -= ka * dux
+                                buf[t, b, 1] -= ka * duy
+                                if three_d:
+                                    buf[t, b, 2] -= ka * duz
+                            if diffuse:
+                                buf[t, b, 4] -= mra * dd_t
                     buf[t, a, 0] += ax
                     buf[t, a, 1] += ay
                     buf[t, a, 2] += az
                     buf[t, a, 3] += dr
+                    if diffuse:
+                        buf[t, a, 4] += da
         for q in numba.prange(n_all):
             ia = order[q]
             if ia >= n_real:
@@ -498,16 +649,19 @@ def _pair_sums_kernel(three_d: bool):
             sy = 0.0
             sz = 0.0
             sd = 0.0
+            sdd = 0.0
             for t in range(chunks):
                 if win[t, 0] <= q < win[t, 1]:
                     sx += buf[t, q, 0]
                     sy += buf[t, q, 1]
                     sz += buf[t, q, 2]
                     sd += buf[t, q, 3]
+                    if diffuse:
+                        sdd += buf[t, q, 4]
             acc[ia, 0] = sx
             acc[ia, 1] = sy
             acc[ia, 2] = sz
-            drho[ia] = rhos[q] * sd
+            drho[ia] = rhos[q] * sd + sdd if diffuse else rhos[q] * sd
 
     return pair_sums
 
@@ -517,7 +671,7 @@ _pair_sums_3d = _pair_sums_kernel(True)
 
 
 def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, av, table, bounds,
-                   buf, acc, drho, rep_d0=0.0, rep_k=0.0, n_fluid=-1):
+                   buf, acc, drho, rep_d0=0.0, rep_k=0.0, n_fluid=-1, nu4=0.0, dd=0.0, rts=None):
     """The pair sums of the module doc over particles in cell order (``gather_sorted``), each
     pair computed once and added to both particles (half the pair work); results go to the
     real particles (order[q] < n_real) at their original index. Thread t walks the cells
@@ -532,10 +686,16 @@ def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, 
     a branch (about a third of the candidates lie within 2h, so a branch there mispredicts
     often), then the pair terms run over the list with no data-dependent branch (the
     viscosity's switch is ``min(u_ab.r_ab, 0)``, and its two divisions are one). The pair
-    terms are :mod:`sph.pair_terms`' (``av``: its :func:`~sph.pair_terms.av_factors`)."""
+    terms are :mod:`sph.pair_terms`' (``av``: its :func:`~sph.pair_terms.av_factors`; ``nu4``
+    and ``dd``: the laminar viscosity's and the density diffusion's factors, 0 when off;
+    ``rts``: the dynamic densities in cell order, :func:`dynamic_density`, read only with
+    ``dd``, whose sum takes the buffer's fifth slot)."""
     kernel = _pair_sums_3d if dim == 3 else _pair_sums_2d
+    if dd != 0.0 and (rts is None or buf.shape[2] < 5):
+        raise ValueError("density diffusion needs the dynamic densities rts and a buffer 5 wide")
     kernel(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, av[0], av[1], av[2],
-           table, bounds, buf, acc, drho, float(rep_d0), float(rep_k), n_real if n_fluid < 0 else n_fluid)
+           table, bounds, buf, acc, drho, float(rep_d0), float(rep_k), n_real if n_fluid < 0 else n_fluid, float(nu4),
+           float(dd), rhos if rts is None else rts)
 
 
 #: particle chunks of the small parallel reductions (enough to keep 16+ threads busy)

@@ -17,6 +17,18 @@ with ``P_a = p_a / rho_a^2`` (the per-particle factor, m^5/(kg s^2)):
   ``eps = 0.01 h^2``: one division and no branch (measured 1.4x faster in the pair loop);
 - momentum (SPEC P3): ``du_a/dt = -sum_b m_b C r_ab`` with ``C = F (P_a + P_b + Pi_ab)``;
 - continuity (SPEC P2): ``drho_a/dt = rho_a sum_b (m_b / rho_b) V`` with ``V = w F``;
+- laminar viscosity (SPEC section 6, ``laminar_viscosity``), Lo & Shao (2002), the Morris
+  (1997) operator for a constant nu: ``du_a/dt += sum_b m_b K u_ab`` with
+  ``K = 4 nu F r2 / ((rho_a + rho_b)(r2 + eps))`` (K < 0: it slows a relative to b; b gets
+  ``-m_a K u_ab``, so momentum is conserved pair by pair). **[choice]** Lo & Shao's form:
+  equal to Morris's ``(mu_a + mu_b)/(rho_a rho_b)`` with mu = rho nu up to
+  ``(rho_a - rho_b)^2 / (rho_a + rho_b)^2`` (1e-4 at 1 % density variation), and its one
+  division shares the mean density the AV already uses;
+- density diffusion (SPEC section 6, ``density_diffusion``), delta-SPH: ``drho_a/dt +=
+  sum_b (m_b / rho_b) D`` with ``D = dd (rt_a - rt_b) F r2 / (r2 + eps)``, ``dd = 2 delta h c_s``,
+  rt the *dynamic* density (the density less its hydrostatic part, Fourtakas et al. 2019:
+  see ``sph.kernels.dynamic_density``), so a fluid at rest under gravity does not diffuse; b
+  gets ``(m_a / rho_a) (-D)``;
 - the quartic MLJ law (SPEC section 3): ``k (gap / width)^4`` (N; N/m in 2D): the sphere
   law (gap = delta_w0 - delta_w, width = delta_w0 + r_s), the plane wall (r_s -> infinity:
   width = d0) and the near-coincident fluid pair repulsion (gap = d0 - r, width = d0).
@@ -69,6 +81,28 @@ def pair_coefficients(r2, w, gw, pr_a, pr_b, rho_a, rho_b, av_a, av_b, eps):
     r2e = r2 + eps
     pi_ab = wn * (av_b * wn - av_a * r2e) / (r2e * r2e * (0.5 * (rho_a + rho_b)))
     return gw * (pr_a + pr_b + pi_ab), w * gw
+
+
+def viscous_factor(nu: float, on: bool) -> float:
+    """``nu4 = 4 nu`` (m^2/s) of :func:`viscous_coefficient`; 0 when the effect is off."""
+    return 4.0 * nu if on else 0.0
+
+
+def diffusion_factor(delta: float, h: float, c_s: float, on: bool) -> float:
+    """``dd = 2 delta h c_s`` (m^2/s) of :func:`diffusion_term`; 0 when the effect is off."""
+    return 2.0 * delta * h * c_s if on else 0.0
+
+
+@jit_inline
+def viscous_coefficient(r2, gw, rho_a, rho_b, nu4, eps):
+    """K of the laminar viscosity (module doc), 1/(kg s) per unit m_b (times m_b u_ab: m/s^2)."""
+    return nu4 * gw * r2 / ((rho_a + rho_b) * (r2 + eps))
+
+
+@jit_inline
+def diffusion_term(r2, gw, rt_a, rt_b, dd, eps):
+    """D of the density diffusion (module doc): kg/m^3/s per unit of m_b / rho_b (m^d)."""
+    return dd * (rt_a - rt_b) * gw * r2 / (r2 + eps)
 
 
 @jit_inline

@@ -115,6 +115,9 @@ class DistributedFluid(FluidSolver):
     ``params`` and ``state`` (all particles); comm: an mpi4py communicator."""
 
     def __init__(self, params: SPHParams, state: FluidState, comm):
+        if any(params.periodic):
+            raise ValueError("periodic boundaries are not yet decomposed over MPI ranks: run this scene in one "
+                             "process (threads: NUMBA_NUM_THREADS)")
         super().__init__(params, state)
         self.comm = comm
         self.rank, self.size = comm.Get_rank(), comm.Get_size()
@@ -211,7 +214,7 @@ class DistributedFluid(FluidSolver):
         both = np.array([K.max_speed(self.v, self.n), a_max], dtype=float)
         self.comm.Allreduce(MPI.IN_PLACE, both, op=MPI.MAX)  # one buffer reduction, no pickling
         self.comm_seconds["reduce"] += time.perf_counter() - t0
-        return p6_step(self.h, self.c_s, self.beta_s, float(both[0]), float(both[1]))
+        return p6_step(self.h, self.c_s, self.beta_s, float(both[0]), float(both[1]), self.nu)
 
     def first_runaway(self, x, v, rho) -> int:
         """The local runaway index, agreed on by all ranks (every rank stops together)."""

@@ -23,7 +23,15 @@ class SPHParams:
     ``ghost_hydrostatic``: wall ghosts' pressure with the hydrostatic correction;
     ``no_slip``: wall ghosts reverse the whole velocity. ``pair_d0``: the near-coincident
     fluid-pair repulsion range (m; 0 off). ``gravity`` (m/s^2, (3,)): zero when the body
-    force is off. Switches: ``artificial_viscosity``, ``wall_ghosts``, ``wall_repulsion``."""
+    force is off. Switches: ``artificial_viscosity``, ``wall_ghosts``, ``wall_repulsion``.
+
+    Beyond the paper (SPEC section 6), each off unless switched on: ``laminar_viscosity``
+    with kinematic viscosity ``nu`` (m^2/s); ``density_diffusion`` (delta-SPH) with
+    ``delta`` and, with ``diffusion_hydrostatic`` (default; False: the plain Molteni-Colagrossi
+    form), the hydrostatic correction about ``surface``, a point (m, (3,)) of the free surface
+    at rest; ``kernel``: "gaussian" (the paper's) or "wendland_c2";
+    ``wall_velocities`` (W, 3) (m/s; no-slip walls shear the fluid with them);
+    ``periodic`` (3,) bool: periodic axes of the box ``box_lo``, ``box_hi`` (m, (3,))."""
 
     dim: int
     h: float
@@ -44,6 +52,17 @@ class SPHParams:
     ghost_hydrostatic: bool = True
     no_slip: bool = False
     pair_d0: float = 0.0
+    laminar_viscosity: bool = False
+    nu: float = 0.0
+    density_diffusion: bool = False
+    delta: float = 0.1
+    diffusion_hydrostatic: bool = True
+    surface: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    kernel: str = "gaussian"
+    wall_velocities: np.ndarray | None = None
+    periodic: tuple[bool, bool, bool] = (False, False, False)
+    box_lo: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    box_hi: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
         if self.dim not in (2, 3):
@@ -58,9 +77,31 @@ class SPHParams:
         walls_n = np.asarray(self.wall_normals, dtype=float).reshape(-1, 3)
         if walls_p.shape != walls_n.shape:
             raise ValueError(f"SPHParams: {walls_p.shape[0]} wall points but {walls_n.shape[0]} wall normals")
+        walls_u = (np.zeros_like(walls_p) if self.wall_velocities is None
+                   else np.asarray(self.wall_velocities, dtype=float).reshape(-1, 3))
+        if walls_u.shape != walls_p.shape:
+            raise ValueError(f"SPHParams: {walls_p.shape[0]} walls but {walls_u.shape[0]} wall velocities")
+        if self.kernel not in ("gaussian", "wendland_c2"):
+            raise ValueError(f"SPHParams.kernel must be 'gaussian' or 'wendland_c2', got {self.kernel!r}")
+        if self.laminar_viscosity and not (np.isfinite(self.nu) and self.nu > 0):
+            raise ValueError(f"SPHParams.nu must be positive and finite with laminar_viscosity, got {self.nu}")
+        if self.density_diffusion and not (np.isfinite(self.delta) and self.delta > 0):
+            raise ValueError(f"SPHParams.delta must be positive and finite with density_diffusion, got {self.delta}")
+        periodic = tuple(bool(p) for p in self.periodic)
+        lo = np.asarray(self.box_lo, dtype=float).reshape(3).copy()
+        hi = np.asarray(self.box_hi, dtype=float).reshape(3).copy()
+        for k in range(3):
+            if periodic[k] and not hi[k] - lo[k] > 4.0 * self.h:
+                raise ValueError(f"SPHParams: a periodic axis needs a period above 4h = {4.0 * self.h:g} m "
+                                 f"(axis {k}: {hi[k] - lo[k]:g} m)")
         object.__setattr__(self, "wall_points", np.ascontiguousarray(walls_p))
         object.__setattr__(self, "wall_normals", np.ascontiguousarray(walls_n))
+        object.__setattr__(self, "wall_velocities", np.ascontiguousarray(walls_u))
         object.__setattr__(self, "gravity", np.asarray(self.gravity, dtype=float).reshape(3).copy())
+        object.__setattr__(self, "surface", np.asarray(self.surface, dtype=float).reshape(3).copy())
+        object.__setattr__(self, "periodic", periodic)
+        object.__setattr__(self, "box_lo", lo)
+        object.__setattr__(self, "box_hi", hi)
 
 
 @dataclass(frozen=True)

@@ -26,8 +26,8 @@ import numpy as np
 
 from . import kernels as K
 from .hooks import CellSort, Evaluation, ForceHook
-from .kernel import EXP_TABLE, kernel_constants
-from .pair_terms import av_factors
+from .kernel import gradient_table, kernel_constants
+from .pair_terms import av_factors, diffusion_factor, viscous_factor
 from .params import FluidState, SPHParams
 from .timestep import p6_step
 
@@ -75,8 +75,19 @@ class FluidSolver:
         self.n = state.count
         self.h, self.c_s, self.rho0, self.B = params.h, params.c_s, params.rho0, params.B
         self.alpha, self.beta, self.beta_s = params.alpha, params.beta, params.beta_s
-        self.cw, self.cg = kernel_constants(self.h, self.dim)
+        self.cw, self.cg = kernel_constants(self.h, self.dim, params.kernel)
+        self.table = gradient_table(params.kernel)
         self.use_av = params.artificial_viscosity
+        self.nu = params.nu if params.laminar_viscosity else 0.0
+        self.use_diffusion = params.density_diffusion
+        self.periodic = np.array(params.periodic, dtype=np.bool_)
+        self.box_lo, self.box_hi = params.box_lo, params.box_hi
+        # the hydrostatic part of the density-diffusion correction: gravity along the
+        # non-periodic axes (a body force along a periodic axis, as in a channel, builds no
+        # hydrostatic gradient)
+        self.hydro_gravity = (np.where(self.periodic, 0.0, params.gravity) if params.diffusion_hydrostatic
+                              else np.zeros(3))
+        self.wall_u = params.wall_velocities
         self.use_ghosts = params.wall_ghosts
         self.use_repulsion = params.wall_repulsion
         self.gravity = params.gravity.copy()
@@ -92,7 +103,8 @@ class FluidSolver:
         self.last_p6 = 0.0
         self.last_a_max = 0.0
         self.counters = {"evaluations": 0, "ghosts_made": 0, "wall_repulsion": 0, "gravity": 0,
-                         "artificial_viscosity": 0}
+                         "artificial_viscosity": 0, "laminar_viscosity": 0, "density_diffusion": 0,
+                         "periodic_images": 0}
         self._cap = 0
         self._buf = None
         self.gx, self.gv = np.zeros((0, 3)), np.zeros((0, 3))  # wall ghosts (see rates)
@@ -111,17 +123,22 @@ class FluidSolver:
         self.drho = np.zeros(self.n)
 
     # ---------------------------------------------------------------- evaluation
-    def _buffers(self, n_all: int, n_ghost: int) -> None:
-        """Grow (by 25 %) the ghost and cell-ordered arrays to hold n_all + n_ghost."""
+    def _buffers(self, n_all: int, n_ghost: int, keep: int = 0) -> None:
+        """Grow (by 25 %) the ghost and cell-ordered arrays to hold n_all + n_ghost, keeping
+        the first ``keep`` ghosts (the wall ghosts, when the periodic images follow them)."""
         if n_ghost > self.gx.shape[0]:
             cap = int(n_ghost * 1.25) + 16
+            old = (self.gx, self.gv, self.grho, self.gp, self.gm)
             self.gx, self.gv = np.zeros((cap, 3)), np.zeros((cap, 3))
             self.grho, self.gp, self.gm = np.zeros(cap), np.zeros(cap), np.zeros(cap)
+            for new, prev in zip((self.gx, self.gv, self.grho, self.gp, self.gm), old):
+                new[:keep] = prev[:keep]
         total = n_all + n_ghost
         if total > self._cap:
             cap = int(total * 1.25) + 16
             self.sx, self.sv = np.zeros((cap, 3)), np.zeros((cap, 3))
             self.srho, self.spr, self.smr, self.sm = np.zeros(cap), np.zeros(cap), np.zeros(cap), np.zeros(cap)
+            self.srt = np.zeros(cap) if self.use_diffusion else self.srho
             self._cap = cap
 
     def _outputs(self, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -161,26 +178,43 @@ class FluidSolver:
             parents = np.flatnonzero(self._near[:n_all])
             n_ghost = K.count_wall_ghosts(parents, x, self.wall_p, self.wall_n, reach)
             self._buffers(n_all, n_ghost)
-            K.wall_ghosts(parents, x, v, rho, self.p, m, self.wall_p, self.wall_n, reach, self.gravity, self.hydro,
-                          self.rho0, self.B, self.no_slip, self.gx, self.gv, self.grho, self.gp, self.gm)
+            K.wall_ghosts(parents, x, v, rho, self.p, m, self.wall_p, self.wall_n, self.wall_u, reach, self.gravity,
+                          self.hydro, self.rho0, self.B, self.no_slip, self.gx, self.gv, self.grho, self.gp, self.gm)
             self.counters["ghosts_made"] += n_ghost
         else:
             self._buffers(n_all, 0)
+        if self.periodic.any():  # images of the particles and wall ghosts, after the wall ghosts
+            reach = 2.0 * self.h
+            n_img = K.count_periodic_images(x, n_all, self.gx, n_ghost, self.box_lo, self.box_hi, self.periodic, reach)
+            self._buffers(n_all, n_ghost + n_img, keep=n_ghost)
+            K.periodic_images(x, v, rho, self.p, m, n_all, self.gx, self.gv, self.grho, self.gp, self.gm, n_ghost,
+                              self.box_lo, self.box_hi, self.periodic, reach)
+            n_ghost += n_img
+            self.counters["periodic_images"] += n_img
         total = n_all + n_ghost
         threads = numba.get_num_threads()
         order, start, nc, lo, size = K.cell_sort_two(x, n_all, self.gx, n_ghost, 2.0 * self.h, self.dim, threads)
         K.gather_sorted(order, n_all, x, v, rho, self.p, m, self.gx, self.gv, self.grho, self.gp, self.gm,
                         self.sx, self.sv, self.srho, self.spr, self.smr, self.sm)
         bounds = K.chunk_bounds(start, total, threads)
-        if self._buf is None or self._buf.shape[0] != threads or self._buf.shape[1] < total:
-            self._buf = np.empty((threads, max(total, self._cap), 4))
+        width = 5 if self.use_diffusion else 4  # density diffusion sums in a fifth slot
+        if (self._buf is None or self._buf.shape[0] != threads or self._buf.shape[1] < total
+                or self._buf.shape[2] != width):
+            self._buf = np.empty((threads, max(total, self._cap), width))
         acc, drho = self._outputs(n)
         av = av_factors(self.alpha, self.beta, self.c_s, self.h, self.use_av)
+        dd = diffusion_factor(self.params.delta, self.h, self.c_s, self.use_diffusion)
+        if self.use_diffusion:
+            K.dynamic_density(self.sx, self.srho, total, self.hydro_gravity, self.params.surface, self.rho0,
+                              1.0 / self.B, self.srt)
+            self.counters["density_diffusion"] += 1
         K.pair_sums_half(self.sx, self.sv, self.srho, self.spr, self.smr, self.sm, order, n, total, start, nc, lo,
-                         size, self.dim, self.h, self.cg, av, EXP_TABLE, bounds, self._buf, acc, drho, self.pair_d0,
-                         self.wall_k, n_all)
+                         size, self.dim, self.h, self.cg, av, self.table, bounds, self._buf, acc, drho, self.pair_d0,
+                         self.wall_k, n_all, viscous_factor(self.nu, self.nu > 0.0), dd, self.srt)
         if self.use_av:
             self.counters["artificial_viscosity"] += 1
+        if self.nu > 0.0:
+            self.counters["laminar_viscosity"] += 1
         if self.hook is not None:
             self.hook(Evaluation(x, v, rho, self.p, m, n, n_all, CellSort(order, start, nc, lo, size)), acc, drho)
         if self.use_repulsion:
@@ -199,7 +233,7 @@ class FluidSolver:
     # ---------------------------------------------------------------- stepping
     def p6_step(self, a_max: float) -> float:
         """(P6) step (s) for the current velocities and the given largest acceleration."""
-        return p6_step(self.h, self.c_s, self.beta_s, float(K.max_speed(self.v, self.n)), a_max)
+        return p6_step(self.h, self.c_s, self.beta_s, float(K.max_speed(self.v, self.n)), a_max, self.nu)
 
     def step(self, dt_limit: float | None = None, dt_rule=None, at_half=None) -> float:
         """One predictor-corrector step; returns its dt (s). ``dt_limit`` caps it (to land
@@ -227,6 +261,8 @@ class FluidSolver:
         bad = self.first_runaway(x1, v1, r1)
         if bad >= 0:  # keep the last good state (x0, ...) and say what pushed the particle
             raise RunawayError(self._runaway_report(bad, x0, v0, r0, x1, v1, dt))
+        if self.periodic.any():
+            K.wrap_periodic(x1, x1.shape[0], self.box_lo, self.box_hi, self.periodic)
         self.x, self.v, self.rho = x1, v1, r1
         self.time += dt
         self.steps += 1
@@ -256,25 +292,27 @@ class FluidSolver:
         """|acceleration| (m/s^2) of particle i at state (x, v, rho) from each effect: the
         change when that effect alone is switched off ("sph": the pressure sums alone)."""
         total = self.rates(x, v, rho).acc[i].copy()
-        saved = (self.use_av, self.use_ghosts, self.use_repulsion, self.gravity.copy(), self.hook)
+        saved = (self.use_av, self.use_ghosts, self.use_repulsion, self.gravity.copy(), self.hook, self.nu)
         switches = {"artificial_viscosity": ("use_av", False), "wall_ghosts": ("use_ghosts", False),
-                    "wall_repulsion": ("use_repulsion", False), "gravity": ("gravity", np.zeros(3))}
+                    "wall_repulsion": ("use_repulsion", False), "gravity": ("gravity", np.zeros(3)),
+                    "laminar_viscosity": ("nu", 0.0)}
         if self.hook is not None:
             switches[getattr(self.hook, "name", "hook")] = ("hook", None)
         out = {}
         try:
             for name, (attr, off) in switches.items():
                 on = getattr(self, attr)
-                if on is None or on is False or (isinstance(on, np.ndarray) and not on.any()):
+                off = (not on.any()) if isinstance(on, np.ndarray) else (on is None or on is False or on == 0.0)
+                if off:
                     continue
                 setattr(self, attr, off)
                 out[name] = float(np.linalg.norm(total - self.rates(x, v, rho).acc[i]))
                 setattr(self, attr, on)
             self.use_av = self.use_ghosts = self.use_repulsion = False
-            self.gravity, self.hook = np.zeros(3), None
+            self.gravity, self.hook, self.nu = np.zeros(3), None, 0.0
             out["sph (pressure)"] = float(np.linalg.norm(self.rates(x, v, rho).acc[i]))
         finally:
-            self.use_av, self.use_ghosts, self.use_repulsion, self.gravity, self.hook = saved
+            self.use_av, self.use_ghosts, self.use_repulsion, self.gravity, self.hook, self.nu = saved
         return dict(sorted(out.items(), key=lambda kv: -kv[1]))
 
     def _runaway_report(self, i, x0, v0, r0, x1, v1, dt) -> str:

@@ -11,7 +11,8 @@ distance ``delta_w = |x_a - c_j| - r_j`` gets, where the scene's effects say so:
 - ``ghosts``, mode A (the paper's): for ``0 < delta_w < min(h, r_j)`` one ghost at
   ``c + (r_j - delta_w) e`` with the parent's mass, density and pressure (or the hydrostatic
   correction ``p + rho (g - a_s).(x' - x)``) and velocity mirrored about the surface velocity
-  (normal part reversed, tangential kept: slip). **[choice] Who sees which ghost:** only the
+  (normal part reversed, tangential kept: slip; ``coupling.ghost_slip = "no_slip"``: Adami et
+  al.'s ``2 u_s - u_f``, so that the laminar viscosity shears). **[choice] Who sees which ghost:** only the
   parent, in its continuity and momentum sums (the paper's Fig. 2, one ghost per particle).
 - ``ghosts``, mode B (the extension): for ``0 < delta_w < min(2h, r_j)`` the ghost, with mass
   ``m ((r_j - delta_w)/(r_j + delta_w))^(d-1)`` (curvature), is seen by every real particle b
@@ -35,18 +36,21 @@ import math
 import numpy as np
 
 from sph.eos import tait_density
-from sph.pair_terms import grad_factor, mlj_law, pair_coefficients
+from sph.pair_terms import diffusion_term, grad_factor, mlj_law, pair_coefficients, viscous_coefficient
 
 from .._numba import jit
 
 # flags
-G_MLJ, G_FRICTION, G_GHOSTS, G_HYDRO, G_DIM = range(5)
-N_FLAGS = 5
+G_MLJ, G_FRICTION, G_GHOSTS, G_HYDRO, G_DIM, G_NOSLIP = range(6)
+N_FLAGS = 6
 GHOSTS_NONE, GHOSTS_A, GHOSTS_B = 0, 1, 2
 # float parameters: P_AVA, P_AVB, P_EPS are sph.pair_terms.av_factors, P_TSCALE its table_scale,
 # P_INVB = 1/B
-P_H, P_CG, P_AVA, P_AVB, P_EPS, P_MUS, P_ISLOPE, P_RHO0, P_INVB, P_TSCALE = range(10)
-N_PAR = 10
+# P_NU4, P_DD: sph.pair_terms.viscous_factor, diffusion_factor (0: off); P_GX.. the gravity of the
+# density diffusion's hydrostatic correction, P_SX.. a point of the free surface at rest
+(P_H, P_CG, P_AVA, P_AVB, P_EPS, P_MUS, P_ISLOPE, P_RHO0, P_INVB, P_TSCALE, P_NU4, P_DD, P_GX, P_GY, P_GZ, P_SX, P_SY,
+ P_SZ) = range(18)
+N_PAR = 18
 # counters
 C_MLJ, C_FRICTION, C_GHOSTS, C_GHOST_PAIRS, C_INSIDE = range(5)
 N_COUNTS = 5
@@ -89,22 +93,42 @@ def _react(f_s, t_s, j, rx, ry, rz, fx, fy, fz):
 
 
 @jit
+def _dynamic_density(x, y, z, rho, par):
+    """rho less its hydrostatic part (sph.kernels.dynamic_density), for the density diffusion."""
+    ph = par[P_RHO0] * (par[P_GX] * (x - par[P_SX]) + par[P_GY] * (y - par[P_SY]) + par[P_GZ] * (z - par[P_SZ]))
+    return rho - tait_density(ph, par[P_RHO0], par[P_INVB], par[P_RHO0])
+
+
+@jit
 def _pair(xb, yb, zb, ub, vb, wb, rhob, prb, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, par, table, out):
-    """The SPH pair terms (:func:`sph.pair_terms.pair_coefficients`) of real particle b with
-    a ghost g of mass mg: writes b's acceleration (out[0:3]) and density-rate sum term
-    (out[3], to be multiplied by rho_b); returns False if the pair is beyond 2h."""
+    """The SPH pair terms (:mod:`sph.pair_terms`: pressure, AV, continuity, and the laminar
+    viscosity and density diffusion when on) of real particle b with a ghost g of mass mg:
+    writes b's acceleration (out[0:3]), its density-rate sum term (out[3], to be multiplied
+    by rho_b) and its density-diffusion rate (out[4], kg/m^3/s); returns False if the pair is
+    beyond 2h."""
     h = par[P_H]
     dx, dy, dz = xb - gx, yb - gy, zb - gz
     r2 = dx * dx + dy * dy + dz * dz
     if r2 >= 4.0 * h * h:
         return False
     gw = grad_factor(r2, par[P_TSCALE], par[P_CG], table)
-    w = (ub - gu) * dx + (vb - gv) * dy + (wb - gw_) * dz
+    dux, duy, duz = ub - gu, vb - gv, wb - gw_
+    w = dux * dx + duy * dy + duz * dz
     coef, vr = pair_coefficients(r2, w, gw, prb, prg, rhob, rhog, par[P_AVA], par[P_AVB], par[P_EPS])
     out[0] = -coef * mg * dx
     out[1] = -coef * mg * dy
     out[2] = -coef * mg * dz
     out[3] = mg / rhog * vr
+    out[4] = 0.0
+    if par[P_NU4] != 0.0:
+        kv = viscous_coefficient(r2, gw, rhob, rhog, par[P_NU4], par[P_EPS]) * mg
+        out[0] += kv * dux
+        out[1] += kv * duy
+        out[2] += kv * duz
+    if par[P_DD] != 0.0:
+        rt_b = _dynamic_density(xb, yb, zb, rhob, par)
+        rt_g = _dynamic_density(gx, gy, gz, rhog, par)
+        out[4] = mg / rhog * diffusion_term(r2, gw, rt_b, rt_g, par[P_DD], par[P_EPS])
     return True
 
 
@@ -123,7 +147,8 @@ def solid_forces(x, v, rho, p, m, n, n_all, order, start, nc, lo, size, centre, 
     mode = flags[G_GHOSTS]
     use_mlj = flags[G_MLJ] != 0
     use_fr = flags[G_FRICTION] != 0
-    out = np.zeros(4)
+    out = np.zeros(5)
+    no_slip = flags[G_NOSLIP] != 0
     for j in range(ns):
         for c in range(3):
             f_s[j, c] = 0.0
@@ -196,10 +221,12 @@ def solid_forces(x, v, rho, p, m, n, n_all, order, start, nc, lo, size, centre, 
                         if not _ghost_dropped(gx, gy, gz, j, centre, radius, wall_p, wall_n):
                             if own:
                                 counts[C_GHOSTS] += 1
-                            # mirrored velocity: normal part (relative to the surface) reversed
-                            gu = v[a, 0] - 2.0 * un * ex
-                            gv = v[a, 1] - 2.0 * un * ey
-                            gw_ = v[a, 2] - 2.0 * un * ez
+                            if no_slip:  # Adami et al. 2012: 2 u_s - u_f, u_s the surface velocity there
+                                gu, gv, gw_ = 2.0 * sx - v[a, 0], 2.0 * sy - v[a, 1], 2.0 * sz - v[a, 2]
+                            else:  # mirrored velocity: normal part (relative to the surface) reversed
+                                gu = v[a, 0] - 2.0 * un * ex
+                                gv = v[a, 1] - 2.0 * un * ey
+                                gw_ = v[a, 2] - 2.0 * un * ez
                             pg = p[a]
                             rhog = rho[a]
                             if flags[G_HYDRO]:
@@ -216,7 +243,7 @@ def solid_forces(x, v, rho, p, m, n, n_all, order, start, nc, lo, size, centre, 
                                     fx += m[a] * out[0]
                                     fy += m[a] * out[1]
                                     fz += m[a] * out[2]
-                                    drho[a] += rho[a] * out[3]
+                                    drho[a] += rho[a] * out[3] + out[4]
                             else:
                                 mg = m[a] * ((rs - dw) / (rs + dw)) ** (ndim - 1)
                                 _layer_ghost(j, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, ex, ey, ez, x, v, rho, p, m,
@@ -256,6 +283,6 @@ def _layer_ghost(j, gx, gy, gz, gu, gv, gw_, rhog, prg, mg, ex, ey, ez, x, v, rh
                 acc[b, 0] += out[0]
                 acc[b, 1] += out[1]
                 acc[b, 2] += out[2]
-                drho[b] += rho[b] * out[3]
+                drho[b] += rho[b] * out[3] + out[4]
                 fx, fy, fz = m[b] * out[0], m[b] * out[1], m[b] * out[2]
                 _react(f_s, t_s, j, bx, by, bz, fx, fy, fz)

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from sph.hooks import CellSort, Evaluation
-from sph.kernel import EXP_TABLE, kernel_constants
-from sph.pair_terms import av_factors, table_scale
+from sph.kernel import gradient_table, kernel_constants
+from sph.pair_terms import av_factors, diffusion_factor, table_scale, viscous_factor
 
 from ..scene import Scene
 from . import kernels as K
@@ -40,13 +40,20 @@ class SolidLoad:
         self.wall_p = np.ascontiguousarray(scene.walls.point, dtype=float).reshape(-1, 3)
         self.wall_n = np.ascontiguousarray(scene.walls.normal, dtype=float).reshape(-1, 3)
         self.gravity = scene.gravity.astype(float).copy() if plan.has("gravity") else np.zeros(3)
-        _, cg = kernel_constants(fl.h, scene.dimension)
+        _, cg = kernel_constants(fl.h, scene.dimension, fl.kernel)
+        self.table = gradient_table(fl.kernel)
         par = np.zeros(K.N_PAR)
         par[K.P_H], par[K.P_CG], par[K.P_TSCALE] = fl.h, cg, table_scale(fl.h)
         par[K.P_AVA], par[K.P_AVB], par[K.P_EPS] = av_factors(fl.alpha, fl.beta, fl.c_s, fl.h,
                                                              plan.has("artificial_viscosity"))
         par[K.P_MUS], par[K.P_ISLOPE] = cp.mu_s, cp.friction_slope
         par[K.P_RHO0], par[K.P_INVB] = fl.rho0, 1.0 / fl.B
+        # the fluid's viscosity and density diffusion act on the ghost pairs too (sph.pair_terms)
+        par[K.P_NU4] = viscous_factor(fl.nu, plan.has("laminar_viscosity"))
+        par[K.P_DD] = diffusion_factor(fl.delta, fl.h, fl.c_s, plan.has("density_diffusion"))
+        if fl.diffusion_hydrostatic:
+            par[K.P_GX:K.P_GZ + 1] = self.gravity
+        par[K.P_SX:K.P_SZ + 1] = fl.surface
         self.par = par
         flags = np.zeros(K.N_FLAGS, dtype=np.int64)
         flags[K.G_MLJ] = plan.has("mlj")
@@ -55,6 +62,7 @@ class SolidLoad:
                              else K.GHOSTS_A if cp.ghost_mode == "A" else K.GHOSTS_B)
         flags[K.G_HYDRO] = cp.ghost_hydrostatic
         flags[K.G_DIM] = scene.dimension
+        flags[K.G_NOSLIP] = cp.ghost_no_slip
         self.flags = flags
         #: how much further than 2h from a rank's box the forces read halo particles (m): a
         #: mode-B ghost 2 delta_w inside its parent acts within 2h of itself, up to
@@ -77,7 +85,7 @@ class SolidLoad:
         c = ev.cells
         K.solid_forces(ev.x, ev.v, ev.rho, ev.p, ev.m, ev.n_own, ev.n_all, c.order, c.start, c.nc, c.lo, c.size,
                        self.centre, self.velocity, self.omega, self.accel, self.radius, self.k, self.d0, self.d_visc,
-                       self.wall_p, self.wall_n, self.gravity, self.par, self.flags, EXP_TABLE, acc, drho,
+                       self.wall_p, self.wall_n, self.gravity, self.par, self.flags, self.table, acc, drho,
                        self.force, self.torque, self.counts)
         self.calls += 1
 

@@ -135,6 +135,40 @@ def fluid_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
         if len(bad):
             problems.append((f"walls[{k}]" if k < len(spec.walls) else "domain.walls",
                              f"{len(bad)} fluid particles start on the far side of wall {k}"))
+    problems += periodic_consistent(scene, spec)
+    return problems
+
+
+def periodic_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
+    """Periodic axes and moving walls: what the fluid solver supports today (fluid-only
+    scenes; a lattice that tiles the period, so the seam is no denser than the bulk)."""
+    problems = []
+    fluid = scene.fluid
+    moving = scene.walls.velocity is not None and np.abs(scene.walls.velocity).max(initial=0.0) > 0.0
+    if not any(fluid.periodic) and not moving:
+        return problems
+    if scene.spheres.count:
+        key = "domain.periodic" if any(fluid.periodic) else "domain.wall_velocity"
+        problems.append((key, "periodic boundaries and moving walls are for fluid-only scenes so far (the DEM "
+                              "backends have neither): remove the spheres or this key"))
+    s = fluid.spacing
+    for axis in range(scene.dimension):
+        if not fluid.periodic[axis]:
+            continue
+        name = "xyz"[axis]
+        period = float(scene.hi[axis] - scene.lo[axis])
+        if not period > 4.0 * fluid.h:
+            problems.append((f"domain.periodic", f"the period along {name} ({period:g} m) must exceed 4h = "
+                                                 f"{4.0 * fluid.h:g} m"))
+        cells = period / s
+        if abs(cells - round(cells)) > 1e-6 * cells:
+            problems.append((f"domain.periodic", f"the period along {name} ({period:g} m) must be a whole number of "
+                                                 f"sph.spacing ({s:g} m): {cells:.6g} spacings"))
+        for k, block in enumerate(spec.fluid):
+            if len(block.lo) > axis and (abs(block.lo[axis] - scene.lo[axis]) > 1e-9 * period
+                                         or abs(block.hi[axis] - scene.hi[axis]) > 1e-9 * period):
+                problems.append((f"fluid[{k}]", f"along the periodic axis {name} a fluid block must span the domain "
+                                                f"[{scene.lo[axis]:g}, {scene.hi[axis]:g}]"))
     return problems
 
 

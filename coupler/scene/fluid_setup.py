@@ -26,7 +26,12 @@ def sph_params(scene: Scene) -> SPHParams:
         wall_points=scene.walls.point, wall_normals=scene.walls.normal, wall_k=fl.wall_k, wall_d0=fl.wall_d0,
         ghost_hydrostatic=fl.ghost_hydrostatic, no_slip=fl.no_slip,
         # the near-coincident pair repulsion belongs to the "sph" effect
-        pair_d0=fl.pair_d0 if plan.has("sph") else 0.0)
+        pair_d0=fl.pair_d0 if plan.has("sph") else 0.0,
+        laminar_viscosity=plan.has("laminar_viscosity"), nu=fl.nu,
+        density_diffusion=plan.has("density_diffusion"), delta=fl.delta,
+        diffusion_hydrostatic=fl.diffusion_hydrostatic, surface=fl.surface,
+        kernel=fl.kernel, wall_velocities=scene.walls.velocity, periodic=fl.periodic,
+        box_lo=scene.lo, box_hi=scene.hi)
 
 
 def fluid_state(scene: Scene) -> FluidState:

@@ -164,7 +164,7 @@ def _packed_depth(depth, rho0: float, B: float, g: float):
 
 
 def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: bool,
-                 problems: list) -> Fluid | None:
+                 problems: list, periodic: tuple[bool, bool, bool] = (False, False, False)) -> Fluid | None:
     """Fluid particles on a lattice of spacing s in each block, hydrostatic density."""
     if not spec.fluid and spec.sph is None:
         return None
@@ -184,6 +184,7 @@ def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: b
         problems.append(("sph.pair_repulsion_distance", f"must be below 2h = {2.0 * sp.h_factor * s:g} m (only pairs "
                          f"within 2h are visited; found {sp.pair_repulsion_distance:g})"))
     pos, vel, rho = [], [], []
+    surface_level = -np.inf  # the highest block top along -gravity: the free surface at rest
     gn = float(np.linalg.norm(gravity))
     down = gravity / gn if gn > 0 else np.zeros(3)
     for k, block in enumerate(spec.fluid):
@@ -209,6 +210,7 @@ def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: b
         if with_gravity and gn > 0:
             corners = np.array(np.meshgrid(*[[lo[a], hi[a]] for a in range(3)], indexing="ij")).reshape(3, -1).T
             top = float(np.max(-corners @ down))
+            surface_level = max(surface_level, top)
             depth = np.maximum(top - (-pts @ down), 0.0)
             rho.append(hydrostatic_density(depth, sp.rho0, B, gn))
             # [choice] the layers are packed as densely as their density says: a particle
@@ -240,7 +242,10 @@ def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: b
                  else 10.0 * sp.rho0 * u_ref ** 2 * s ** (dim - 1),
                  wall_d0=sp.wall_repulsion_distance if sp.wall_repulsion_distance is not None else 0.5 * s,
                  u_ref=u_ref, no_slip=sp.wall_slip == "no_slip",
-                 pair_d0=sp.pair_repulsion_distance if sp.pair_repulsion_distance is not None else 0.25 * s)
+                 pair_d0=sp.pair_repulsion_distance if sp.pair_repulsion_distance is not None else 0.25 * s,
+                 nu=sp.nu, delta=sp.delta, diffusion_hydrostatic=sp.diffusion_correction == "hydrostatic",
+                 kernel=sp.kernel,
+                 surface=-down * surface_level if np.isfinite(surface_level) else np.zeros(3), periodic=periodic)
 
 
 def load_scene(name_or_path: str, overrides: list[str] | None = None) -> Scene:
@@ -352,24 +357,47 @@ def build_scene(raw: dict, source: str = "scene") -> Scene:
         wp.append(p)
         wn.append(n / norm)
         wm.append(material_index(w.material, f"{where}.material"))
+    periodic = tuple("xyz"[a] in spec.domain.periodic for a in range(3))
+    for k, name in enumerate(spec.domain.periodic):
+        if "xyz".index(name) >= dim:
+            problems.append((f"domain.periodic[{k}]", f"axis {name!r} does not exist in {dim}D"))
+    wu = [np.zeros(3) for _ in wp]
+    faces = {}
     if spec.domain.walls:
         m = material_index(spec.domain.wall_material, "domain.wall_material")
         for axis in range(dim):
-            for side, point in ((1.0, lo), (-1.0, hi)):
+            if periodic[axis]:
+                continue  # a periodic axis has no walls
+            for side, point, face in ((1.0, lo, "-"), (-1.0, hi, "+")):
                 n = np.zeros(3)
                 n[axis] = side
+                faces["xyz"[axis] + face] = len(wp)
                 wp.append(point.copy())
                 wn.append(n)
                 wm.append(m)
+                wu.append(np.zeros(3))
+    for face, vel in spec.domain.wall_velocity.items():
+        if face not in faces:
+            problems.append((f"domain.wall_velocity.{face}", "no such domain wall (needs domain.walls = true, an "
+                             f"axis of the {dim}D domain, not periodic)"))
+            continue
+        u = _vec(vel, dim, f"domain.wall_velocity.{face}", problems)
+        k = faces[face]
+        if abs(float(u @ wn[k])) > 0.0:
+            problems.append((f"domain.wall_velocity.{face}", "a wall may only slide along itself (its velocity "
+                             "must have no normal component)"))
+        wu[k] = u
     walls = Walls(point=np.array(wp, dtype=float).reshape(-1, 3), normal=np.array(wn, dtype=float).reshape(-1, 3),
-                  material=np.array(wm, dtype=np.int64))
+                  material=np.array(wm, dtype=np.int64), velocity=np.array(wu, dtype=float).reshape(-1, 3))
 
     gravity = np.zeros(3)
     gravity[dim - 1] = -9.81
     if spec.gravity is not None:
         gravity = _vec(spec.gravity.vector, dim, "gravity.vector", problems)
 
-    fluid = _build_fluid(spec, dim, gravity, plan.has("gravity"), problems)
+    # the hydrostatic start follows gravity along the non-periodic axes only (a body force
+    # along a periodic axis, as in a channel, builds no hydrostatic gradient)
+    fluid = _build_fluid(spec, dim, np.where(periodic, 0.0, gravity), plan.has("gravity"), problems, periodic)
     coupling = None
     if fluid is not None and spheres.count:
         fluid = carve_spheres(fluid, spheres)

@@ -60,11 +60,12 @@ class Spheres:
 @dataclass(frozen=True)
 class Walls:
     """W plane walls: a point (m) and unit inward normal ((W, 3)), material index ((W,),
-    -1 for a rigid wall)."""
+    -1 for a rigid wall), and the velocity (m/s, (W, 3)) the fluid sees (zero: at rest)."""
 
     point: np.ndarray
     normal: np.ndarray
     material: np.ndarray
+    velocity: np.ndarray | None = None
 
     @property
     def count(self) -> int:
@@ -98,6 +99,12 @@ class Fluid:
     u_ref: float
     no_slip: bool = False
     pair_d0: float = 0.0  # fluid-fluid repulsion range (m); 0: off
+    nu: float = 1e-6  # kinematic viscosity (m^2/s) of laminar_viscosity
+    delta: float = 0.1  # density_diffusion's coefficient
+    diffusion_hydrostatic: bool = True  # its hydrostatic correction (False: plain Molteni-Colagrossi)
+    kernel: str = "gaussian"
+    surface: np.ndarray = field(default_factory=lambda: np.zeros(3))  # a point of the free surface at rest (m)
+    periodic: tuple[bool, bool, bool] = (False, False, False)  # periodic axes (the domain's box)
 
     @property
     def count(self) -> int:
@@ -125,6 +132,7 @@ class Coupling:
     mu_s: float
     friction_slope: float
     y_eq: float
+    ghost_no_slip: bool = False
 
 
 @dataclass(frozen=True)

@@ -68,14 +68,23 @@ class MaterialSpec:
     stiffness: Optional[Positive] = None
 
 
+Face = Literal["x-", "x+", "y-", "y+", "z-", "z+"]
+
+
 @dataclass(config=_CONFIG)
 class DomainSpec:
-    """Axis-aligned box [lo, hi] (m). ``walls = true`` puts a plane wall on every face."""
+    """Axis-aligned box [lo, hi] (m). ``walls = true`` puts a plane wall on every face that
+    is not periodic. ``periodic``: axes ("x", "y", "z") along which the fluid is periodic
+    (SPEC section 6; fluid-only scenes, one process). ``wall_velocity``: the velocity (m/s) of
+    domain faces ("x-", "x+", ...) as the fluid sees it (no-slip walls shear it: a Couette
+    flow; fluid-only scenes)."""
 
     lo: Vec
     hi: Vec
     walls: Bool = False
     wall_material: Optional[Str] = None
+    periodic: list[Literal["x", "y", "z"]] = Field(default_factory=list)
+    wall_velocity: dict[Face, Vec] = Field(default_factory=dict)
 
 
 @dataclass(config=_CONFIG)
@@ -184,7 +193,13 @@ class SPHSpec:
     ghost_pressure: wall ghosts take their parent's pressure plus the hydrostatic difference
     ("hydrostatic", default) or the parent's pressure ("copy").
     wall_slip: wall ghosts keep their parent's tangential velocity ("free", default) or
-    reverse it ("no_slip": the walls then resist shear through the artificial viscosity).
+    take Adami et al.'s ``2 u_w - u_f`` ("no_slip": the walls shear the fluid through the
+    laminar and artificial viscosity).
+    nu: kinematic viscosity (m^2/s) of ``laminar_viscosity``; default 1e-6 (water).
+    delta: the coefficient of ``density_diffusion`` (default 0.1); diffusion_correction:
+    "hydrostatic" (Fourtakas et al. 2019: only the density's departure from hydrostatic
+    diffuses; default) or "none" (the plain Molteni-Colagrossi form).
+    kernel: "gaussian" (the paper's, default) or "wendland_c2".
     wall_repulsion_force: k (N; N/m in 2D) of the plane MLJ law; default 10 rho0 u_ref^2
     s^(d-1), enough to stop a particle arriving at u_ref within wall_repulsion_distance
     (default s/2, so particles resting one half-spacing off a wall feel nothing).
@@ -205,6 +220,10 @@ class SPHSpec:
     wall_repulsion_force: Optional[Positive] = None
     wall_repulsion_distance: Optional[Positive] = None
     pair_repulsion_distance: Optional[Annotated[float, Strict(), Field(ge=0.0)]] = None
+    nu: Annotated[float, Strict(), Field(gt=0.0, le=1e3)] = 1e-6
+    delta: Annotated[float, Strict(), Field(gt=0.0, le=1.0)] = 0.1
+    diffusion_correction: Literal["hydrostatic", "none"] = "hydrostatic"
+    kernel: Literal["gaussian", "wendland_c2"] = "gaussian"
 
 
 @dataclass(config=_CONFIG)
@@ -225,6 +244,9 @@ class CouplingSpec:
     (a mirror layer seen by all same-side neighbours, curvature-corrected mass).
     ghost_pressure: "copy" (the parent's pressure, the paper) or "hydrostatic"
     (p + rho_f (g - a_s).(r' - r)).
+    ghost_slip: ghosts mirror their parent's velocity about the surface's ("free", the
+    paper's) or carry Adami et al.'s ``2 u_s - u_f`` ("no_slip": with ``laminar_viscosity``
+    the sphere surface shears the fluid).
     friction (P20): ``friction_mu`` mu_v (Pa s/m; default 2 eta_f / s with eta_f = 1e-3 Pa s),
     ``friction_slope`` i (s/m, default 100), ``friction_distance_h`` D_visc / h (default
     delta_w0_h).
@@ -239,6 +261,7 @@ class CouplingSpec:
     settling_speed: Optional[Positive] = None
     ghost_mode: Literal["A", "B"] = "A"
     ghost_pressure: Literal["copy", "hydrostatic"] = "copy"
+    ghost_slip: Literal["free", "no_slip"] = "free"
     friction_mu: Optional[Positive] = None
     friction_slope: Positive = 100.0
     friction_distance_h: Optional[Annotated[float, Strict(), Field(gt=0.0, le=4.0)]] = None

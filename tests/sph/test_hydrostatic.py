@@ -95,3 +95,41 @@ def test_coarse_3d_tank():
     assert p[sel].mean() == pytest.approx(1000 * G * 0.1, rel=0.05)
     assert (f.x[:, 2] > 0).all() and np.isfinite(f.x).all()
     assert f.kinetic_energy() < 1e-3 * f.m.sum() * G * H
+
+
+def _tank_run(overrides, t_end=5.0):
+    """The hydrostatic tank for t_end: the pressure against the weight above, time-averaged
+    every 2 ms over the last 0.5 s at depths 0.05/0.10/0.15 m, and the top row's mean height
+    (m) at 0.5 s and at the end."""
+    scene = load_scene("hydrostatic_tank", overrides)
+    f = FluidSolver(scene)
+    y0 = f.x[:, 1].copy()
+    levels = np.unique(np.round(y0, 9))[::-1]
+    row = np.searchsorted(-levels, -np.round(y0, 9))
+    p_weight = 1000.0 * G * scene.fluid.spacing * (row + 0.5)
+    f.advance_to(0.5)
+    top_early = f.x[row == 0, 1].mean()
+    f.advance_to(t_end - 0.5)
+    err = []
+    while f.time < t_end - 1e-9:
+        f.advance_to(min(t_end, f.time + 0.002))
+        p, x, y = f.pressure(), f.x[:, 0], f.x[:, 1]
+        sels = [(np.abs(y - (H - d)) < 0.0075) & (x > 0.05) & (x < 0.35) for d in (0.05, 0.10, 0.15)]
+        err.append([(p[sel] / p_weight[sel]).mean() - 1.0 for sel in sels])
+    return np.mean(err, axis=0), top_early, f.x[row == 0, 1].mean()
+
+
+DIFFUSION = 'effects=["gravity", "sph", "artificial_viscosity", "wall_ghosts", "wall_repulsion", "density_diffusion"]'
+
+
+def test_tank_with_density_diffusion_for_five_seconds():
+    """delta-SPH with the hydrostatic correction (SPEC section 6): after 5 s the pressure is
+    within 1 % of the weight above (measured +0.9/-0.4/-0.4 % at 0.05/0.10/0.15 m) and the
+    free surface has settled (it sinks 0.46 mm from 0.5 to 5 s, slowing: 0.19, 0.14, 0.07,
+    0.06 mm per second). The plain Molteni-Colagrossi form (no correction) diffuses the
+    hydrostatic density gradient itself: its surface rises 6.4 mm in the same time."""
+    err, top0, top1 = _tank_run([DIFFUSION])
+    assert np.abs(err).max() < 0.01, err
+    assert abs(top1 - top0) < 1e-3, (top0, top1)
+    _, plain0, plain1 = _tank_run([DIFFUSION, "sph.diffusion_correction='none'"])
+    assert plain1 - plain0 > 3e-3, (plain0, plain1)

@@ -81,3 +81,27 @@ def test_cell_sort_of_nothing_is_one_empty_cell():
     from sph.kernels import cell_sort_two
     order, start, nc, lo, size = cell_sort_two(np.zeros((0, 3)), 0, np.zeros((0, 3)), 0, 0.1, 2, 2)
     assert order.shape == (0,) and list(start) == [0, 0] and list(nc) == [1, 1, 1]
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_periodic_box_at_uniform_pressure_exerts_no_force(dim):
+    """A fully periodic box of fluid at uniform density, no walls, no gravity: the periodic
+    images complete every particle's neighbourhood, so every force vanishes to round-off and
+    the images cover a 2h band on each face (and the edges and corners)."""
+    from sph.params import FluidState, SPHParams
+    s, n = 0.01, 8
+    g = (np.arange(n) + 0.5) * s
+    grid = np.stack(np.meshgrid(*([g] * dim), indexing="ij"), -1).reshape(-1, dim)
+    x = np.zeros((len(grid), 3))
+    x[:, :dim] = grid
+    box = np.zeros(3)
+    box[:dim] = n * s
+    params = SPHParams(dim=dim, h=1.5 * s, rho0=1000.0, c_s=10.0, B=1000.0 * 100 / 7, periodic=(True, True, dim == 3),
+                       box_lo=np.zeros(3), box_hi=box)
+    f = FluidSolver(params, FluidState(x, np.zeros_like(x), np.full(len(x), 1010.0), np.full(len(x), 1000 * s ** dim)))
+    r = f.rates(f.x, f.v, f.rho)
+    p = tait_pressure(1010.0, 1000.0, f.B)
+    assert np.abs(r.acc).max() < 1e-9 * p / 1010.0 / f.h
+    # images: one per combination of the faces a particle lies within 2h = 3 s of
+    near = np.minimum(grid, n * s - grid) < 3 * s
+    assert r.n_ghosts == int(sum(2 ** int(k.sum()) - 1 for k in near))

@@ -7,7 +7,8 @@ import pytest
 
 from sph.eos import density_from_pressure, tait_B, tait_density, tait_pressure
 from sph.kernel import EXP_TABLE, dW_over_r, kernel_constants
-from sph.pair_terms import av_factors, grad_factor, mlj_law, pair_coefficients, table_scale
+from sph.pair_terms import (av_factors, diffusion_factor, diffusion_term, grad_factor, mlj_law, pair_coefficients,
+                             table_scale, viscous_coefficient, viscous_factor)
 from sph.timestep import p6_step
 
 H = 0.013
@@ -70,3 +71,36 @@ def test_p6_step():
     assert p6_step(h, c_s, beta_s, 40.0, 0.0) == pytest.approx(beta_s * h / 40.0, rel=1e-15)  # faster than c_s
     a = 1e5  # sqrt(h / a) = 3.2e-4 s < h / c_s = 5e-4 s
     assert p6_step(h, c_s, beta_s, 1.0, a) == pytest.approx(beta_s * math.sqrt(h / a), rel=1e-15)
+
+
+def test_laminar_viscosity_is_morris_operator_for_constant_nu():
+    """SPEC section 6: m_b (mu_a + mu_b)/(rho_a rho_b) (r.grad W)/(r^2 + eta^2) u_ab with
+    mu = rho nu; Lo & Shao's 4 nu / (rho_a + rho_b) form differs by ((rho_a - rho_b)/(rho_a +
+    rho_b))^2, and it decelerates a relative to b."""
+    nu, rho_a, rho_b, F = 1e-6, 1001.0, 999.5, -3.0e7
+    r_ab = np.array([0.004, -0.011, 0.002])
+    r2 = float(r_ab @ r_ab)
+    eps = 0.01 * H * H
+    K = viscous_coefficient(r2, F, rho_a, rho_b, viscous_factor(nu, True), eps)
+    morris = (rho_a * nu + rho_b * nu) / (rho_a * rho_b) * F * r2 / (r2 + eps)
+    assert K == pytest.approx(morris, rel=2 * ((rho_a - rho_b) / (rho_a + rho_b)) ** 2 + 1e-14)
+    assert K < 0  # a moving faster than b is slowed: du_a/dt = m_b K u_ab opposes u_ab
+    assert viscous_factor(nu, False) == 0.0
+
+
+def test_density_diffusion_moves_density_towards_the_neighbour():
+    """delta-SPH (SPEC section 6): 2 delta h c_s V_b (rho_a - rho_b) (r.grad W)/(r^2 + eta^2)."""
+    delta, c_s, F = 0.1, 20.0, -3.0e7
+    r2, eps = 1.2e-4, 0.01 * H * H
+    dd = diffusion_factor(delta, H, c_s, True)
+    assert dd == pytest.approx(2 * delta * H * c_s, rel=1e-15)
+    D = diffusion_term(r2, F, 1003.0, 1001.0, dd, eps)
+    assert D == pytest.approx(2 * delta * H * c_s * 2.0 * F * r2 / (r2 + eps), rel=1e-14)
+    assert D < 0  # the denser particle a loses density to b
+    assert diffusion_factor(delta, H, c_s, False) == 0.0
+
+
+def test_p6_viscous_bound():
+    h, c_s, beta_s, nu = 1e-3, 20.0, 0.25, 0.1  # viscous bound 1.25e-6 s, sound 1.25e-5 s
+    assert p6_step(h, c_s, beta_s, 0.0, 0.0, nu) == pytest.approx(0.125 * h * h / nu, rel=1e-15)
+    assert p6_step(h, c_s, 0.1, 0.0, 0.0, 1e-9) == pytest.approx(0.1 * h / c_s, rel=1e-15)
