@@ -106,6 +106,9 @@ def cmd_study(args) -> int:
     if args.study == "long":
         from .studies.long_runs import main as study_main
         return study_main(out=Path(args.out), quick=args.quick)
+    if args.study == "fluid":
+        from .studies.fluid import main as study_main
+        return study_main(out=Path(args.out), quick=args.quick)
     if args.study == "settling":
         from .studies.settling import main as study_main
         return study_main(out=Path(args.out), quick=args.quick, y_eq=args.y_eq)
@@ -123,7 +126,8 @@ def cmd_bench(args) -> int:
         return bench_main(sizes=args.sizes or [1000, 10000], steps=args.steps or 2000, json_path=args.json)
     if args.what == "sph":
         from .bench.sph import main as bench_main
-        return bench_main(sizes=args.sizes or [10000, 50000, 200000], steps=args.steps or 20, json_path=args.json)
+        return bench_main(sizes=args.sizes or [10000, 50000, 200000], steps=args.steps or 20, json_path=args.json,
+                          variants=args.variants)
     if args.what == "scaling":
         from .bench.scaling import main as bench_main
         return bench_main(particles=(args.sizes or [200000])[0], steps=args.steps or 20, ranks=2, json_path=args.json,
@@ -160,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_scenes)
 
     p = sub.add_parser("study", help="accuracy-cost studies")
-    p.add_argument("study", choices=["collision", "buoyancy", "settling", "long"])
+    p.add_argument("study", choices=["collision", "buoyancy", "settling", "long", "fluid"])
     p.add_argument("--out", default="out/study", help="directory for the table (CSV, JSON) and plots (PNG)")
     p.add_argument("--quick", action="store_true", help="a smaller, shorter version (a smoke run)")
     p.add_argument("--y-eq", type=float, default=None, dest="y_eq",
@@ -181,6 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.add_argument("--repeats", type=int, default=3,
                    help="scaling: runs of each configuration, interleaved; the median is reported (default 3)")
+    from .bench.sph import VARIANTS
+    p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=None,
+                   help="sph: the physics of each row: the paper's model (default) and the SPEC section 6 options")
     p.set_defaults(func=cmd_bench)
     return parser
 

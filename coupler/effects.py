@@ -94,6 +94,11 @@ register(Effect(
     requires_any=("sph",)))
 
 register(Effect(
+    "particle_shifting", "sph", "integrate",
+    "particles shifted down their concentration gradient after each step, fields corrected (SPEC 6)",
+    requires_any=("sph",)))
+
+register(Effect(
     "mlj", "coupling", "force",
     "modified Lennard-Jones repulsion of sphere surfaces on fluid particles, opposite force on the sphere (P17)",
     requires_any=("sph",), requires_fluid=True))

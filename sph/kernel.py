@@ -43,6 +43,10 @@ _Q2 = np.linspace(0.0, 4.0, TABLE_INTERVALS + 1)
 #: (1 - q/2)^3 at the same q^2 (+1 guard entry): the Wendland C2 gradient's shape
 WENDLAND_TABLE = np.append((1.0 - 0.5 * np.sqrt(_Q2)) ** 3, 0.0)
 KERNELS = ("gaussian", "wendland_c2")
+#: W / C_d on the same grid (+1 guard entry): the kernel values' shapes (particle shifting's
+#: tensile correction reads them)
+VALUE_TABLES = {"gaussian": EXP_TABLE - E4,
+                "wendland_c2": np.append((1.0 - 0.5 * np.sqrt(_Q2)) ** 4 * (2.0 * np.sqrt(_Q2) + 1.0), 0.0)}
 
 
 def norm_constant(dim: int, kernel: str = "gaussian") -> float:

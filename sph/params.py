@@ -31,7 +31,8 @@ class SPHParams:
     form), the hydrostatic correction about ``surface``, a point (m, (3,)) of the free surface
     at rest; ``kernel``: "gaussian" (the paper's) or "wendland_c2";
     ``wall_velocities`` (W, 3) (m/s; no-slip walls shear the fluid with them);
-    ``periodic`` (3,) bool: periodic axes of the box ``box_lo``, ``box_hi`` (m, (3,))."""
+    ``periodic`` (3,) bool: periodic axes of the box ``box_lo``, ``box_hi`` (m, (3,));
+    ``particle_shifting`` (:mod:`sph.shifting`), which needs the initial ``spacing`` (m)."""
 
     dim: int
     h: float
@@ -63,6 +64,8 @@ class SPHParams:
     periodic: tuple[bool, bool, bool] = (False, False, False)
     box_lo: np.ndarray = field(default_factory=lambda: np.zeros(3))
     box_hi: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    particle_shifting: bool = False
+    spacing: float = 0.0
 
     def __post_init__(self) -> None:
         if self.dim not in (2, 3):
@@ -85,6 +88,9 @@ class SPHParams:
             raise ValueError(f"SPHParams.kernel must be 'gaussian' or 'wendland_c2', got {self.kernel!r}")
         if self.laminar_viscosity and not (np.isfinite(self.nu) and self.nu > 0):
             raise ValueError(f"SPHParams.nu must be positive and finite with laminar_viscosity, got {self.nu}")
+        if self.particle_shifting and not 0.0 < self.spacing < 2.0 * self.h:
+            raise ValueError(f"SPHParams.spacing (the initial spacing, m) must lie in (0, 2h) with particle_shifting, "
+                             f"got {self.spacing}")
         if self.density_diffusion and not (np.isfinite(self.delta) and self.delta > 0):
             raise ValueError(f"SPHParams.delta must be positive and finite with density_diffusion, got {self.delta}")
         periodic = tuple(bool(p) for p in self.periodic)

@@ -25,8 +25,9 @@ import numba
 import numpy as np
 
 from . import kernels as K
+from . import shifting as S
 from .hooks import CellSort, Evaluation, ForceHook
-from .kernel import gradient_table, kernel_constants
+from .kernel import TABLE_SCALE, VALUE_TABLES, gradient_table, kernel_constants
 from .pair_terms import av_factors, diffusion_factor, viscous_factor
 from .params import FluidState, SPHParams
 from .timestep import p6_step
@@ -88,6 +89,12 @@ class FluidSolver:
         self.hydro_gravity = (np.where(self.periodic, 0.0, params.gravity) if params.diffusion_hydrostatic
                               else np.zeros(3))
         self.wall_u = params.wall_velocities
+        self.use_shifting = params.particle_shifting
+        self.w_ref = S.reference_value(params.kernel, params.spacing / self.h) if self.use_shifting else 1.0
+        self.value_table = VALUE_TABLES[params.kernel]
+        self._grads = None  # particle shifting's sums (see sph.shifting)
+        self.shifted = np.zeros(self.n)  # the last step's shift of each particle (m)
+        self._u_step = 0.0  # the largest speed at the start of the step ((P6))
         self.use_ghosts = params.wall_ghosts
         self.use_repulsion = params.wall_repulsion
         self.gravity = params.gravity.copy()
@@ -104,7 +111,7 @@ class FluidSolver:
         self.last_a_max = 0.0
         self.counters = {"evaluations": 0, "ghosts_made": 0, "wall_repulsion": 0, "gravity": 0,
                          "artificial_viscosity": 0, "laminar_viscosity": 0, "density_diffusion": 0,
-                         "periodic_images": 0}
+                         "periodic_images": 0, "particle_shifting": 0}
         self._cap = 0
         self._buf = None
         self.gx, self.gv = np.zeros((0, 3)), np.zeros((0, 3))  # wall ghosts (see rates)
@@ -158,7 +165,7 @@ class FluidSolver:
         Serial: its own; the distributed solver (:mod:`sph.parallel`) appends the halo."""
         return x, v, rho, self.m, self.n
 
-    def rates(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray) -> Rates:
+    def rates(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray, shift_sums: bool = False) -> Rates:
         """Accelerations and density rates of the state (x, v, rho) of the own particles.
 
         The wall ghosts go to their own arrays (gx, ...); the cell sort and the copy into
@@ -215,6 +222,12 @@ class FluidSolver:
             self.counters["artificial_viscosity"] += 1
         if self.nu > 0.0:
             self.counters["laminar_viscosity"] += 1
+        if shift_sums:  # particle shifting's gradients over this evaluation's neighbours
+            if self._grads is None or self._grads[1].shape[0] != n:
+                self._grads = S.empty_gradients(n)
+            S.shift_sums(self.sx, self.sv, self.srho, self.sm, order, n, total, start, nc, self.dim, self.h, self.cg,
+                         self.cw, self.table, self.value_table, TABLE_SCALE / (self.h * self.h), self.w_ref,
+                         *self._grads)
         if self.hook is not None:
             self.hook(Evaluation(x, v, rho, self.p, m, n, n_all, CellSort(order, start, nc, lo, size)), acc, drho)
         if self.use_repulsion:
@@ -233,7 +246,8 @@ class FluidSolver:
     # ---------------------------------------------------------------- stepping
     def p6_step(self, a_max: float) -> float:
         """(P6) step (s) for the current velocities and the given largest acceleration."""
-        return p6_step(self.h, self.c_s, self.beta_s, float(K.max_speed(self.v, self.n)), a_max, self.nu)
+        self._u_step = float(K.max_speed(self.v, self.n))
+        return p6_step(self.h, self.c_s, self.beta_s, self._u_step, a_max, self.nu)
 
     def step(self, dt_limit: float | None = None, dt_rule=None, at_half=None) -> float:
         """One predictor-corrector step; returns its dt (s). ``dt_limit`` caps it (to land
@@ -254,13 +268,19 @@ class FluidSolver:
         K.leapfrog_update(x0, v0, r0, v0, f0.acc, f0.drho, 0.5 * dt, xh, vh, rh, planar)
         if at_half is not None:
             at_half(dt)
-        fh = self.rates(xh, vh, rh)
+        fh = self.rates(xh, vh, rh, shift_sums=self.use_shifting)
         # corrector phi_h = phi_n + dt/2 F(phi_h), then phi_{n+1} = 2 phi_h - phi_n = phi_n + dt F(phi_h)
         x1, v1, r1 = np.empty_like(x0), np.empty_like(v0), np.empty_like(r0)
         K.leapfrog_update(x0, v0, r0, vh, fh.acc, fh.drho, dt, x1, v1, r1, planar)
         bad = self.first_runaway(x1, v1, r1)
         if bad >= 0:  # keep the last good state (x0, ...) and say what pushed the particle
             raise RunawayError(self._runaway_report(bad, x0, v0, r0, x1, v1, dt))
+        if self.use_shifting:
+            if self.shifted.shape[0] != self.n:
+                self.shifted = np.zeros(self.n)
+            S.apply_shift(x1, v1, r1, self.n, *self._grads, S.shift_coefficient(self.h, self._u_step, dt),
+                          S.SHIFT_CAP * self.h, S.SURFACE_DIV * self.dim, self.dim == 2, self.shifted)
+            self.counters["particle_shifting"] += 1
         if self.periodic.any():
             K.wrap_periodic(x1, x1.shape[0], self.box_lo, self.box_hi, self.periodic)
         self.x, self.v, self.rho = x1, v1, r1

@@ -1,7 +1,9 @@
 """``coupler bench sph``: throughput of the SPH solver on a 2D dam break.
 
 The shipped ``dam_break`` scene's column (a x 2a) at the spacing that gives about N
-particles, run a few steps to warm up (compilation is excluded), then ``steps`` full
+particles, with the paper's model or a variant with the SPEC section 6 options
+(``--variants paper viscosity diffusion visc+diff visc+diff+shift``; the ``x paper``
+column is the cost relative to the paper's model at the same size and threads), run a few steps to warm up (compilation is excluded), then ``steps`` full
 predictor-corrector steps (two force evaluations each) timed, with 1 and 2 threads.
 Reported: particle-steps per second, pair interactions per second (pairs within 2h, both
 directions, both evaluations, ghosts included), ms per step, and peak resident memory.
@@ -11,7 +13,6 @@ from __future__ import annotations
 import resource
 import time
 
-import numba
 import numpy as np
 
 from ..scene import load_scene
@@ -20,10 +21,21 @@ from . import write_json
 A = 0.05715
 
 
-def dam_break(n: int):
-    """The dam-break scene with about n fluid particles."""
+#: the physics each benchmark row runs: the paper's model, and the SPEC section 6 options
+VARIANTS = {
+    "paper": [],
+    "viscosity": ["laminar_viscosity"],
+    "diffusion": ["density_diffusion"],
+    "visc+diff": ["laminar_viscosity", "density_diffusion"],
+    "visc+diff+shift": ["laminar_viscosity", "density_diffusion", "particle_shifting"],
+}
+
+
+def dam_break(n: int, variant: str = "paper"):
+    """The dam-break scene with about n fluid particles and the variant's extra effects."""
     s = A * (2.0 / n) ** 0.5
-    return load_scene("dam_break", [f"sph.spacing={s!r}"])
+    effects = ["gravity", "sph", "artificial_viscosity", "wall_ghosts", "wall_repulsion"] + VARIANTS[variant]
+    return load_scene("dam_break", [f"sph.spacing={s!r}", "effects=[" + ", ".join(f'"{e}"' for e in effects) + "]"])
 
 
 def count_pairs(solver) -> int:
@@ -36,10 +48,11 @@ def count_pairs(solver) -> int:
     return int(np.sum(found) - solver.n)
 
 
-def run_one(n: int, threads: int, steps: int) -> dict:
+def run_one(n: int, threads: int, steps: int, variant: str = "paper") -> dict:
+    import numba
     from sph.solver import FluidSolver
     numba.set_num_threads(threads)
-    solver = FluidSolver(*dam_break(n).fluid_setup())
+    solver = FluidSolver(*dam_break(n, variant).fluid_setup())
     for _ in range(3):
         solver.step()
     t0 = time.perf_counter()
@@ -47,19 +60,26 @@ def run_one(n: int, threads: int, steps: int) -> dict:
         solver.step()
     wall = time.perf_counter() - t0
     pairs = count_pairs(solver)
-    return {"particles": solver.n, "threads": threads, "steps": steps, "ms_per_step": 1e3 * wall / steps,
+    return {"variant": variant, "particles": solver.n, "threads": threads, "steps": steps,
+            "ms_per_step": 1e3 * wall / steps,
             "particle_steps_per_s": solver.n * steps / wall, "pairs_per_s": 2 * pairs * steps / wall,
             "pairs_per_particle": pairs / solver.n,
             "peak_rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
 
-def main(sizes: list[int], steps: int, json_path: str | None, threads: list[int] | None = None) -> int:
+def main(sizes: list[int], steps: int, json_path: str | None, threads: list[int] | None = None,
+         variants: list[str] | None = None) -> int:
+    import numba
     threads = threads or sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)})
-    rows = [run_one(n, t, steps) for n in sizes for t in threads]
-    print(f"{'particles':>10} {'threads':>7} {'ms/step':>9} {'M particle-steps/s':>19} {'M pairs/s':>10} "
-          f"{'pairs/particle':>14} {'peak RSS MiB':>12}")
+    variants = variants or ["paper"]
+    rows = [run_one(n, t, steps, v) for n in sizes for t in threads for v in variants]
+    base = {(r["particles"], r["threads"]): r["ms_per_step"] for r in rows if r["variant"] == "paper"}
+    print(f"{'variant':>16} {'particles':>10} {'threads':>7} {'ms/step':>9} {'x paper':>7} {'M particle-steps/s':>19} "
+          f"{'M pairs/s':>10} {'pairs/particle':>14} {'peak RSS MiB':>12}")
     for r in rows:
-        print(f"{r['particles']:10d} {r['threads']:7d} {r['ms_per_step']:9.2f} {r['particle_steps_per_s'] / 1e6:19.3f} "
-              f"{r['pairs_per_s'] / 1e6:10.1f} {r['pairs_per_particle']:14.1f} {r['peak_rss_MiB']:12.1f}")
+        ratio = r["ms_per_step"] / base[(r["particles"], r["threads"])] if (r["particles"], r["threads"]) in base else 0
+        print(f"{r['variant']:>16} {r['particles']:10d} {r['threads']:7d} {r['ms_per_step']:9.2f} {ratio:7.2f} "
+              f"{r['particle_steps_per_s'] / 1e6:19.3f} {r['pairs_per_s'] / 1e6:10.1f} {r['pairs_per_particle']:14.1f} "
+              f"{r['peak_rss_MiB']:12.1f}")
     write_json(json_path, {"rows": rows})
     return 0

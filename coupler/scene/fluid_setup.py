@@ -31,7 +31,7 @@ def sph_params(scene: Scene) -> SPHParams:
         density_diffusion=plan.has("density_diffusion"), delta=fl.delta,
         diffusion_hydrostatic=fl.diffusion_hydrostatic, surface=fl.surface,
         kernel=fl.kernel, wall_velocities=scene.walls.velocity, periodic=fl.periodic,
-        box_lo=scene.lo, box_hi=scene.hi)
+        box_lo=scene.lo, box_hi=scene.hi, particle_shifting=plan.has("particle_shifting"), spacing=fl.spacing)
 
 
 def fluid_state(scene: Scene) -> FluidState:

@@ -133,3 +133,19 @@ def test_pair_repulsion_ignores_wall_ghosts():
     r = f.rates(f.x, f.v, f.rho)
     assert r.n_ghosts > 0
     assert np.abs(r.acc[0]).max() == 0.0
+
+
+NEW = ["laminar_viscosity", "density_diffusion", "particle_shifting"]
+
+
+@pytest.mark.parametrize("absent", NEW)
+def test_absent_new_effect_never_runs(absent):
+    """The SPEC section 6 effects: each is counted when listed, and never runs when absent."""
+    effects = FX + [e for e in NEW if e != absent]
+    f = FluidSolver(tank(effects=effects))
+    f.advance_to(0.005)
+    c = f.counters
+    assert c[absent] == 0
+    for e in NEW:
+        if e != absent:
+            assert c[e] > 0, e
