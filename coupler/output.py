@@ -15,7 +15,7 @@ Layout of ``<name>.h5`` (every time series grows by one frame a write; SI units)
                                       last force evaluation (predictor-corrector: the step's
                                       midpoint)
     /spheres/orientation    (T, N, 4) unit quaternion (s, x, y, z) from the start (native
-                                      backend only; not in the XDMF)
+                                      backend only)
     /contacts/time          (T,)      s
     /contacts/n_pairs       (T,)      sphere-sphere contacts
     /contacts/n_walls       (T,)      sphere-wall contacts
@@ -33,15 +33,25 @@ Layout of ``<name>.h5`` (every time series grows by one frame a write; SI units)
     /fluid/kinetic_energy   (T,)      J (J/m in 2D)
     /fluid/dt               (T,)      s, the last step before the frame
     /fluid/outside          (T,)      fluid particles outside the domain box at the frame
+    /xdmf/spheres_vertices  (N,)      int32 0..N-1, and /xdmf/fluid_vertices (M,): the XDMF's
+                                      connectivity (one vertex cell per point)
 
-The XDMF file is derived from that layout (per frame, a spatial collection of one
-Polyvertex grid per group, its arrays hyperslabs of the HDF5 datasets), rewritten after
-every frame, so a run that stops early still opens. Writers never change the simulation.
+``<name>.xdmf`` beside it shows the same data to ParaView (the Xdmf3ReaderT, Xdmf3ReaderS and
+legacy XDMF readers; open it with a path that names its folder, e.g. ``./run.xdmf``: the
+Xdmf3 readers lose the HDF5 file otherwise). One temporal collection per group, ``spheres``
+then ``fluid``, each frame a Polyvertex grid whose arrays are hyperslabs of the HDF5 time
+series (see ``_slab``): spheres carry velocity, omega, force, orientation (4 components),
+radius, mass, id, and the frame's /contacts numbers as field data; fluid particles velocity,
+density, pressure, mass, and as field data the frame's kinetic_energy, dt, outside and the
+smoothing length h. Each frame is appended in place (see ``_XdmfFile``): the document is
+whole after every frame, so a run that stops early, or a reader opening it mid-run, sees
+the frames written so far. Writers never change the simulation.
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
+from xml.sax.saxutils import escape
 
 import h5py
 import numpy as np
@@ -146,7 +156,9 @@ class RunWriter:
                 series.truncate(frames)
                 times = series.g["time"][:]
         self.times = [float(t) for t in times[:frames]] if times is not None else []
-        self._write_xdmf()
+        self._xdmf, self._static = None, {}
+        self._add_vertices()
+        self._rewrite_xdmf()
         return self
 
     def __init__(self, path: str | Path, attrs: dict, scene_toml: str = "", spheres: SphereState | None = None,
@@ -179,83 +191,241 @@ class RunWriter:
             self.fluid_series = _Series(g, self.n_fluid, ("position", "velocity"), ("density", "pressure"),
                                         _FLUID_FRAME)
         self.times: list[float] = []
+        self._xdmf: _XdmfFile | None = None  # written with the first frame
+        self._static: dict[str, tuple[str, str]] = {}
+        self._add_vertices()
 
     def write(self, t: float, spheres: SphereState | None = None, stats: ContactStats | None = None,
               fluid: dict | None = None, spheres_outside: int = 0) -> None:
         """Append one frame (spheres with their contact stats and the number outside the
         domain, and/or the fluid's fields: position, velocity, density, pressure,
         kinetic_energy, dt, outside) and flush."""
+        new = {}
         if self.sphere_series is not None and spheres is not None:
             values = {"position": spheres.position, "velocity": spheres.velocity, "omega": spheres.omega,
                       "force": spheres.force}
             if spheres.orientation is not None:
                 values["orientation"] = spheres.orientation
             self.sphere_series.append(t, values)
-            self.contact_series.append(t, {"n_pairs": stats.n_pairs, "n_walls": stats.n_walls,
-                                           "max_overlap": stats.max_overlap_ratio,
-                                           "max_closing_speed": stats.max_closing_speed,
-                                           "elastic_energy": stats.elastic_energy,
-                                           "kinetic_energy": spheres.kinetic_energy(),
-                                           "outside": spheres_outside})
+            new["spheres"] = {"n_pairs": stats.n_pairs, "n_walls": stats.n_walls,
+                              "max_overlap": stats.max_overlap_ratio, "max_closing_speed": stats.max_closing_speed,
+                              "elastic_energy": stats.elastic_energy, "kinetic_energy": spheres.kinetic_energy(),
+                              "outside": spheres_outside}
+            self.contact_series.append(t, new["spheres"])
         if self.fluid_series is not None and fluid is not None:
             self.fluid_series.append(t, fluid)
+            new["fluid"] = {name: fluid[name] for name in _FLUID_FRAME}
         self.times.append(t)
         self.file.flush()
-        self._write_xdmf()
+        self._append_xdmf(new)
 
-    def _write_xdmf(self) -> None:
-        h5 = self.path.name
-        total = len(self.times)
-        frames = []
-        for k, t in enumerate(self.times):
-            grids = []
-            if self.sphere_series is not None:
-                n = self.n_spheres
-                attrs = [_attr(name, "Vector", _slab(h5, f"/spheres/{name}", k, total, n, 3))
-                         for name in ("velocity", "omega", "force")]
-                for name in ("radius", "mass", "id"):
-                    kind = "Int" if name == "id" else "Float"
-                    attrs.append(f'<Attribute Name="{name}" AttributeType="Scalar" Center="Node">'
-                                 f'<DataItem Dimensions="{n}" NumberType="{kind}" Precision="8" Format="HDF">'
-                                 f'{h5}:/spheres/{name}</DataItem></Attribute>')
-                grids.append(_grid("spheres", n, _slab(h5, "/spheres/position", k, total, n, 3), attrs))
-            if self.fluid_series is not None:
-                n = self.n_fluid
-                attrs = [_attr("velocity", "Vector", _slab(h5, "/fluid/velocity", k, total, n, 3))]
-                attrs += [_attr(name, "Scalar", _slab(h5, f"/fluid/{name}", k, total, n, None))
-                          for name in ("density", "pressure")]
-                grids.append(_grid("fluid", n, _slab(h5, "/fluid/position", k, total, n, 3), attrs))
-            frames.append(f'<Grid Name="t{k}" GridType="Collection" CollectionType="Spatial">'
-                          f'<Time Value="{t:.12g}"/>' + "".join(grids) + "</Grid>")
-        text = ('<?xml version="1.0" ?>\n<Xdmf Version="3.0"><Domain>'
-                '<Grid Name="run" GridType="Collection" CollectionType="Temporal">\n'
-                + "\n".join(frames) + "\n</Grid></Domain></Xdmf>\n")
-        tmp = self.xdmf_path.with_suffix(".xdmf.tmp")
-        tmp.write_text(text)
-        os.replace(tmp, self.xdmf_path)
+    # -- the XDMF file -----------------------------------------------------------------
+
+    def _groups(self) -> list[str]:
+        return [name for name, series in (("spheres", self.sphere_series), ("fluid", self.fluid_series))
+                if series is not None]
+
+    def _append_xdmf(self, new: dict[str, dict]) -> None:
+        """Add the newest frame of each group in ``new`` (group: its per-frame numbers) to
+        the XDMF file. Only a section out of room has the file rewritten whole, with room
+        for as many frames again, so a frame costs what it adds, on average."""
+        if self._xdmf is None:
+            self._rewrite_xdmf()
+            return
+        for name, numbers in new.items():
+            g = self.file[name]
+            k = g["time"].shape[0] - 1
+            if not self._xdmf.append(name, self._frame_xml(name, k, self.times[-1], numbers)):
+                self._rewrite_xdmf()
+                return
+
+    def _rewrite_xdmf(self) -> None:
+        """Write the whole XDMF file from the HDF5 file (the first frame, a resumed run, or
+        a section out of room)."""
+        if self._xdmf is None:
+            self._xdmf = _XdmfFile(self.xdmf_path, self._groups())
+        frames = {}
+        for name in self._groups():
+            source, fields = (self.file["contacts"], _CONTACT_FIELDS) if name == "spheres" else \
+                (self.file["fluid"], _FLUID_FRAME)
+            numbers = {field: source[field][:] for field in fields}
+            times = self.file[name]["time"][:]
+            frames[name] = [self._frame_xml(name, k, float(t), {field: v[k] for field, v in numbers.items()})
+                            for k, t in enumerate(times)]
+        self._xdmf.rewrite(frames)
+
+    def _frame_xml(self, group: str, k: int, t: float, numbers: dict) -> bytes:
+        """Frame ``k`` of ``group`` as a Uniform grid: its point arrays are hyperslabs of the
+        HDF5 time series, its per-frame numbers (and h) field data written inline."""
+        h5 = escape(self.path.name)
+        if group == "spheres":
+            n, vectors, scalars = self.n_spheres, _SPHERE_VECTORS, ()
+            matrices = tuple(self.sphere_series.extra.items())
+        else:
+            n, vectors, scalars, matrices = self.n_fluid, _FLUID_VECTORS, _FLUID_SCALARS, ()
+        parts = [f'<Grid Name="{group}" GridType="Uniform"><Time Value="{float(t)!r}"/>', self._static_xml(group)[0],
+                 f'<Geometry GeometryType="XYZ">{_slab(h5, f"/{group}/position", k, n, 3)}</Geometry>']
+        parts += [_attribute(name, "Vector", "Node", _slab(h5, f"/{group}/{name}", k, n, 3)) for name in vectors]
+        parts += [_attribute(name, "Matrix", "Node", _slab(h5, f"/{group}/{name}", k, n, comps))
+                  for name, comps in matrices]
+        parts += [_attribute(name, "Scalar", "Node", _slab(h5, f"/{group}/{name}", k, n, None)) for name in scalars]
+        parts += [_attribute(name, "Scalar", "Grid", _inline(value)) for name, value in numbers.items()]
+        parts.append(self._static_xml(group)[1])
+        parts.append("</Grid>\n")
+        return "".join(parts).encode()
+
+    def _static_xml(self, group: str) -> tuple[str, str]:
+        """The parts of a grid of ``group`` that do not change: its topology (one vertex cell
+        per point, /xdmf/<group>_vertices), and its constant arrays (per point: radius, mass,
+        id; fluid: mass, and the smoothing length h as field data)."""
+        if group not in self._static:
+            h5 = escape(self.path.name)
+            g = self.file[group]
+            n = g["mass"].shape[0]
+            cells = self.file[f"xdmf/{group}_vertices"]
+            topology = (f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1">'
+                        f'<DataItem Dimensions="{n}" {_number_type(cells.dtype)} Format="HDF">{h5}:{cells.name}'
+                        f'</DataItem></Topology>')
+            names = ("radius", "mass", "id") if group == "spheres" else ("mass",)
+            parts = [_attribute(name, "Scalar", "Node", f'<DataItem Dimensions="{n}" {_number_type(g[name].dtype)} '
+                                f'Format="HDF">{h5}:/{group}/{name}</DataItem>') for name in names]
+            if group == "fluid" and "h" in self.file.attrs:
+                parts.append(_attribute("h", "Scalar", "Grid", _inline(self.file.attrs["h"])))
+            self._static[group] = (topology, "".join(parts))
+        return self._static[group]
+
+    def _add_vertices(self) -> None:
+        """/xdmf/<group>_vertices, 0..n-1: the XDMF's Polyvertex connectivity (the Xdmf3
+        readers make no cells without one, and ParaView's usual representations draw no
+        points without cells)."""
+        for name in self._groups():
+            key = f"xdmf/{name}_vertices"
+            if key not in self.file:
+                n = self.file[name]["mass"].shape[0]
+                self.file[key] = np.arange(n, dtype=np.int32 if n < 2 ** 31 else np.int64)
 
     def close(self) -> None:
+        if self._xdmf is not None:
+            self._xdmf.close()
         if self.file:
             self.file.close()
             self.file = None
 
 
-def _grid(name: str, n: int, geometry: str, attrs: list[str]) -> str:
-    return (f'<Grid Name="{name}" GridType="Uniform"><Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>'
-            f'<Geometry GeometryType="XYZ">{geometry}</Geometry>' + "".join(attrs) + "</Grid>")
+_SPHERE_VECTORS = ("velocity", "omega", "force")
+_FLUID_VECTORS = ("velocity",)
+_FLUID_SCALARS = ("density", "pressure")
+_ROOM_MIN = 1 << 16  # bytes of room first left after a section that is not the last
+_HEAD = b'<?xml version="1.0" ?>\n<Xdmf Version="3.0">\n<Domain>\n'
+_CLOSE = b"</Grid>\n"
+_END = b"</Domain>\n</Xdmf>\n"
 
 
-def _slab(h5: str, ds: str, k: int, total: int, n: int, comps: int | None) -> str:
+class _XdmfFile:
+    """The XDMF document, one temporal collection per group (spheres, then fluid), each
+    frame a Uniform grid in it.
+
+    Frames are written in place: the last collection's new grid over the closing tags,
+    which follow it again; an earlier collection's into the room after its grids (an XML
+    comment of spaces), whose opening tag follows it again. Each frame writes what it adds
+    and a few bytes more, and the document is whole after every write. When a collection's room runs out the file is written whole (a temporary file,
+    then renamed) with room for as many frames again."""
+
+    def __init__(self, path: Path, groups: list[str]):
+        self.path, self.groups = path, groups
+        self.fd: int | None = None
+        self.room_at: dict[str, int] = {}  # where the room (a comment) of a collection starts
+        self.room: dict[str, int] = {}  # its length in bytes
+        self.tail_at = 0  # where the last collection's closing tags start
+        self.bytes_written = 0  # everything written to the file so far (tests: the cost per frame)
+
+    def rewrite(self, frames: dict[str, list[bytes]]) -> None:
+        parts, at = [_HEAD], len(_HEAD)
+        for i, name in enumerate(self.groups):
+            head = f'<Grid Name="{name}" GridType="Collection" CollectionType="Temporal">\n'.encode()
+            body = b"".join(frames[name])
+            parts += [head, body]
+            at += len(head) + len(body)
+            if i < len(self.groups) - 1:
+                room = _room(max(_ROOM_MIN, len(body)))
+                self.room_at[name], self.room[name] = at, len(room)
+                parts += [room, _CLOSE]
+                at += len(room) + len(_CLOSE)
+            else:
+                self.tail_at = at
+                parts.append(_CLOSE + _END)
+        data = b"".join(parts)
+        tmp = self.path.with_suffix(".xdmf.tmp")
+        tmp.write_bytes(data)
+        self.close()
+        os.replace(tmp, self.path)
+        self.fd = os.open(self.path, os.O_WRONLY)
+        self.bytes_written += len(data)
+
+    def append(self, name: str, grid: bytes) -> bool:
+        """Add one grid to collection ``name``; False where it has no room left."""
+        if name == self.groups[-1]:
+            data, at = grid + _CLOSE + _END, self.tail_at
+            self.tail_at += len(grid)
+        else:
+            # the grid goes over the head of the comment, which opens again behind it: the
+            # rest of the room, spaces and the comment's end, stays as it is
+            left = self.room[name] - len(grid)
+            if left < len(_room(1)):
+                return False
+            data, at = grid + _room(0)[:4], self.room_at[name]
+            self.room_at[name] += len(grid)
+            self.room[name] = left
+        os.pwrite(self.fd, data, at)
+        self.bytes_written += len(data)
+        return True
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+def _room(size: int) -> bytes:
+    """An XML comment of ``size`` bytes (at least its 8 bytes of markup): room for frames."""
+    return b"<!--" + b" " * max(0, size - 8) + b"-->\n"
+
+
+def _slab(h5: str, ds: str, k: int, n: int, comps: int | None) -> str:
+    """Frame ``k`` of the (T, n[, comps]) dataset ``ds``, written twice over in one DataItem
+    so that both of ParaView's XDMF libraries read it:
+
+    - Xdmf3 (the Xdmf3ReaderT/S readers) reads a HyperSlab item as a reference whose type
+      it does not know before reading, and so skips it (0 points). It does not take
+      "Hyperslab" (its spelling is case-sensitive) for one, reads this item as a plain HDF
+      item, and its content carries the selection in Xdmf3's own syntax,
+      ``file:/dataset|start:stride:count:dataspace``.
+    - Xdmf2 (the legacy XDMF reader) takes "Hyperslab" for a HyperSlab (its spelling is
+      not case-sensitive), which reads the selection (start, stride, count) from the first
+      child and the data from the second, and does not look at the content.
+
+    The dataspace is declared (k + 1, n[, comps]), the dataset's size when this frame is
+    written: it stays true of the frames written so far, however long the series grows."""
     if comps is None:
-        return (f'<DataItem ItemType="HyperSlab" Dimensions="{n}" Type="HyperSlab">'
-                f'<DataItem Dimensions="3 2" Format="XML">{k} 0 1 1 1 {n}</DataItem>'
-                f'<DataItem Dimensions="{total} {n}" NumberType="Float" Precision="8" Format="HDF">{h5}:{ds}</DataItem>'
-                f'</DataItem>')
-    return (f'<DataItem ItemType="HyperSlab" Dimensions="{n} {comps}" Type="HyperSlab">'
-            f'<DataItem Dimensions="3 3" Format="XML">{k} 0 0 1 1 1 1 {n} {comps}</DataItem>'
-            f'<DataItem Dimensions="{total} {n} {comps}" NumberType="Float" Precision="8" Format="HDF">{h5}:{ds}</DataItem>'
-            f'</DataItem>')
+        start, stride, count, space, rank = f"{k} 0", "1 1", f"1 {n}", f"{k + 1} {n}", 2
+    else:
+        start, stride, count, space, rank = f"{k} 0 0", "1 1 1", f"1 {n} {comps}", f"{k + 1} {n} {comps}", 3
+    return (f'<DataItem ItemType="Hyperslab" Dimensions="{count}" NumberType="Float" Precision="8" Format="HDF">'
+            f'{h5}:{ds}|{start}:{stride}:{count}:{space}'
+            f'<DataItem Dimensions="3 {rank}" NumberType="Int" Precision="4" Format="XML">{start} {stride} {count}'
+            f'</DataItem><DataItem Dimensions="{space}" NumberType="Float" Precision="8" Format="HDF">{h5}:{ds}'
+            f'</DataItem></DataItem>')
 
 
-def _attr(name: str, kind: str, item: str) -> str:
-    return f'<Attribute Name="{name}" AttributeType="{kind}" Center="Node">{item}</Attribute>'
+def _attribute(name: str, kind: str, center: str, item: str) -> str:
+    return f'<Attribute Name="{name}" AttributeType="{kind}" Center="{center}">{item}</Attribute>'
+
+
+def _inline(value) -> str:
+    """One number as an XML DataItem (field data), written to round-trip exactly."""
+    return f'<DataItem Dimensions="1" NumberType="Float" Precision="8" Format="XML">{float(value)!r}</DataItem>'
+
+
+def _number_type(dtype: np.dtype) -> str:
+    kind = {"f": "Float", "i": "Int", "u": "UInt"}[np.dtype(dtype).kind]
+    return f'NumberType="{kind}" Precision="{np.dtype(dtype).itemsize}"'

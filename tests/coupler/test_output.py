@@ -1,6 +1,5 @@
-"""HDF5 output layout (README) and the XDMF file ParaView reads."""
+"""HDF5 output layout (README) and the XDMF file ParaView reads (its readers: test_xdmf.py)."""
 import tomllib
-import xml.etree.ElementTree as ET
 
 import h5py
 import pytest
@@ -8,6 +7,7 @@ import numpy as np
 
 from coupler.runner import run_scene
 from coupler.scene import load_scene
+from xdmf_checks import check_xdmf
 
 
 def test_collision_output_layout_and_xdmf(tmp_path):
@@ -19,6 +19,7 @@ def test_collision_output_layout_and_xdmf(tmp_path):
         assert g["id"][:].tolist() == [1, 2]
         assert g["time"].shape == (5,)
         np.testing.assert_allclose(g["time"][:], [0, 2.5e-4, 5e-4, 7.5e-4, 1e-3], atol=1e-15)
+        g_times = g["time"][:].tolist()
         for name in ("position", "velocity", "omega", "force"):
             assert g[name].shape == (5, 2, 3)
         np.testing.assert_allclose(g["radius"][:], 0.015)
@@ -31,18 +32,10 @@ def test_collision_output_layout_and_xdmf(tmp_path):
         assert abs(c["kinetic_energy"][-1] / ke0 - 1) < 1e-3
         scene_back = tomllib.loads(f["scene_toml"][()].decode())
         assert scene_back["numerics"]["output_interval"] == 2.5e-4
-    root = ET.parse(result.output.with_suffix(".xdmf")).getroot()
-    frames = root.findall(".//Grid[@CollectionType='Spatial']")
-    assert len(frames) == 5
-    assert float(frames[-1].find("Time").get("Value")) == 1e-3
-    grids = root.findall(".//Grid[@GridType='Uniform']")
-    assert len(grids) == 5 and all(g.get("Name") == "spheres" for g in grids)
-    names = {a.get("Name") for a in grids[0].findall("Attribute")}
-    assert {"velocity", "omega", "force", "radius", "mass", "id"} <= names
-    item = grids[3].find("Geometry/DataItem")
-    start = item.find("DataItem").text.split()
-    assert start[:3] == ["3", "0", "0"]
-    assert item.findall("DataItem")[1].text == f"{result.output.name}:/spheres/position"
+    # the XDMF: one temporal collection of the 5 frames, every array a valid reference
+    shown = check_xdmf(result.output)
+    assert list(shown) == ["spheres"] and shown["spheres"]["points"] == 2
+    assert shown["spheres"]["times"] == g_times
 
 
 def test_fluid_output_layout_and_xdmf(tmp_path):
@@ -57,8 +50,5 @@ def test_fluid_output_layout_and_xdmf(tmp_path):
         bottom = g["position"][0, :, 1] < 0.01
         assert g["pressure"][0][bottom].mean() == pytest.approx(1000 * 9.81 * 0.195, rel=1e-3)
         assert "spheres" not in f
-    root = ET.parse(result.output.with_suffix(".xdmf")).getroot()
-    grids = root.findall(".//Grid[@Name='fluid']")
-    assert len(grids) == 3
-    names = {a.get("Name") for a in grids[0].findall("Attribute")}
-    assert names == {"velocity", "density", "pressure"}
+    shown = check_xdmf(result.output)
+    assert list(shown) == ["fluid"] and shown["fluid"]["points"] == 800 and len(shown["fluid"]["times"]) == 3
