@@ -125,7 +125,7 @@ class RunWriter:
         self.path = Path(path)
         self.xdmf_path = self.path.with_suffix(".xdmf")
         try:
-            self.file = h5py.File(self.path, "a")
+            self.file = h5py.File(self.path, "a", locking=False)
         except OSError as exc:
             from .checkpoint import CheckpointError
             raise CheckpointError(f"the output file {self.path} cannot be reopened ({exc}); the checkpoint is "
@@ -166,7 +166,9 @@ class RunWriter:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.xdmf_path = self.path.with_suffix(".xdmf")
-        self.file = h5py.File(self.path, "w")
+        # unlocked, so that ParaView can open the file while the run writes it (HDF5 locks a
+        # file open for writing against every other process, readers too)
+        self.file = h5py.File(self.path, "w", locking=False)
         for k, v in attrs.items():
             self.file.attrs[k] = v
         self.file["scene_toml"] = scene_toml

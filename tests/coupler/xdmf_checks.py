@@ -92,7 +92,9 @@ def check_xdmf(h5_path: str | Path) -> dict:
     root = ET.parse(h5_path.with_suffix(".xdmf")).getroot()
     assert root.tag == "Xdmf" and root.get("Version") == "3.0"
     domain = root.find("Domain")
-    with h5py.File(h5_path) as f:
+    # unlocked, as the writer holds it (HDF5 refuses to open a file twice in a process with
+    # other locking), so that the check can read a file still being written
+    with h5py.File(h5_path, "r", locking=False) as f:
         groups = [g for g in ("spheres", "fluid") if g in f]
         collections = domain.findall("Grid")
         assert [c.get("Name") for c in collections] == groups
