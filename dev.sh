@@ -20,6 +20,12 @@ apt_install() {
 # LIGGGHTS (the DEM engine) and the MPI it is built on; mpi4py must compile against this MPI.
 # Set COUPLER_NO_LIGGGHTS=1 to skip them: everything then runs on the in-house DEM.
 APT_PACKAGES="liggghts libliggghts-dev openmpi-bin libopenmpi-dev"
+# ParaView, whose pvpython the XDMF test opens the output with (tests/coupler/test_xdmf.py;
+# skipped without it). LIGGGHTS recommends it, so the line above usually brings it already
+# (~250 MB, 1.4 GB installed, under a minute); asked for here where recommends are off. It
+# needs OpenMPI (mpirun comes with it), so COUPLER_NO_LIGGGHTS=1 skips it too, and
+# COUPLER_NO_PARAVIEW=1 alone.
+VIEW_PACKAGES="paraview"
 
 have_liggghts() {
     [ -e /usr/include/liggghts/library.h ] && command -v mpicc >/dev/null && { ldconfig -p | grep libliggghts >/dev/null; }
@@ -36,6 +42,13 @@ setup() {
             apt_install $APT_PACKAGES || echo "setup: LIGGGHTS could not be installed; the native DEM will be used" >&2
         else
             echo "setup: LIGGGHTS is not installed (as root: apt-get install $APT_PACKAGES); using the native DEM" >&2
+        fi
+    fi
+    if [ -z "${COUPLER_NO_LIGGGHTS:-}${COUPLER_NO_PARAVIEW:-}" ] && ! command -v pvpython >/dev/null; then
+        if command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+            apt_install $VIEW_PACKAGES || echo "setup: ParaView could not be installed; its reader tests will be skipped" >&2
+        else
+            echo "setup: ParaView is not installed (as root: apt-get install $VIEW_PACKAGES); its reader tests will be skipped" >&2
         fi
     fi
     command -v "$BASE_PYTHON" >/dev/null || apt_install python3
