@@ -330,8 +330,9 @@ class _XdmfFile:
     Frames are written in place: the last collection's new grid over the closing tags,
     which follow it again; an earlier collection's into the room after its grids (an XML
     comment of spaces), whose opening tag follows it again. Each frame writes what it adds
-    and a few bytes more, and the document is whole after every write. When a collection's room runs out the file is written whole (a temporary file,
-    then renamed) with room for as many frames again."""
+    and a few bytes more, and the document is whole after every write. When a collection's
+    room runs out the file is written whole (a temporary file, then renamed) with room for
+    as many frames again: log2(frames) rewrites, about twice the file's size in all."""
 
     def __init__(self, path: Path, groups: list[str]):
         self.path, self.groups = path, groups

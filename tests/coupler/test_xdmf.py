@@ -25,7 +25,8 @@ from xdmf_checks import check_xdmf, expected_field_data, expected_point_arrays
 
 READERS = ("XDMFReader", "Xdmf3ReaderT", "Xdmf3ReaderS")  # legacy (Xdmf2), and the two Xdmf3 ones
 PVPYTHON = shutil.which("pvpython")
-needs_pvpython = pytest.mark.skipif(PVPYTHON is None, reason="ParaView's pvpython not installed: apt-get install paraview")
+needs_pvpython = pytest.mark.skipif(PVPYTHON is None,
+                                    reason="ParaView's pvpython not installed: apt-get install paraview")
 
 
 @pytest.fixture(scope="module")
