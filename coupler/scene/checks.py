@@ -116,6 +116,7 @@ def fluid_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
     if fluid is None:
         return problems
     dim = scene.dimension
+    problems += fluid_blocks_disjoint(spec, dim, fluid.spacing)
     lo, hi = scene.lo[:dim].tolist(), scene.hi[:dim].tolist()
     for k, block in enumerate(spec.fluid):
         if len(block.lo) != dim or len(block.hi) != dim:
@@ -138,12 +139,54 @@ def fluid_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
     return problems
 
 
+def file_name_problems(spec: SceneSpec) -> list[tuple[str, str]]:
+    """``name`` and ``output.name`` name the output files (``<out>/<name>.h5``, the checkpoint,
+    the LIGGGHTS log): plain file names, so that nothing is written outside the output
+    directory."""
+    problems = []
+    for key, value in (("name", spec.name), ("output.name", spec.output.name)):
+        if value is None:
+            continue
+        if value in (".", "..") or any(c in value for c in "/\\") or any(ord(c) < 32 for c in value):
+            shown = value if len(value) <= 60 else value[:40] + "..."
+            problems.append((key, f"must be a plain file name (no '/', '\\' or control characters, not '.' or "
+                                  f"'..'): it names the output files inside the output directory (found {shown!r})"))
+    return problems
+
+
+def fluid_blocks_disjoint(spec: SceneSpec, dim: int, spacing: float) -> list[tuple[str, str]]:
+    """No two fluid blocks share volume (each fills its box at the full density: an overlap
+    would put twice the mass there). Blocks that touch along a face are fine."""
+    problems = []
+    boxes = [(np.asarray(b.lo, float), np.asarray(b.hi, float)) for b in spec.fluid]
+    for j in range(len(boxes)):
+        for k in range(j):
+            (lo_j, hi_j), (lo_k, hi_k) = boxes[j], boxes[k]
+            if len(lo_j) != dim or len(lo_k) != dim or len(hi_j) != dim or len(hi_k) != dim:
+                continue
+            depth = np.minimum(hi_j, hi_k) - np.maximum(lo_j, lo_k)
+            if np.all(depth > 1e-9 * spacing):
+                problems.append((f"fluid[{j}]", f"overlaps fluid[{k}] (their boxes share "
+                                                f"{np.round(depth, 12).tolist()} m): both would fill the shared box, "
+                                                "doubling its mass; make the blocks disjoint"))
+    return problems
+
+
+MAX_FRAMES = 100_000
+
+
 def numerics_consistent(scene: Scene) -> list[tuple[str, str]]:
     """Output interval and fixed step fit in the run."""
     n = scene.numerics
     problems = []
     if n.output_interval is not None and n.output_interval > n.t_end:
         problems.append(("numerics.output_interval", f"{n.output_interval:g} s exceeds t_end = {n.t_end:g} s"))
+    elif n.output_interval is not None and n.t_end / n.output_interval > MAX_FRAMES:
+        problems.append(("numerics.output_interval", f"{n.output_interval:g} s gives {n.t_end / n.output_interval:.3g} "
+                                                     f"output frames to t_end = {n.t_end:g} s; at most {MAX_FRAMES}"))
+    if n.dt is not None and scene.fluid is not None and scene.spheres.count == 0:
+        problems.append(("numerics.dt", "a fluid-only run takes its step from (P6) (sph.beta_s), not from "
+                                        "numerics.dt, which would be ignored: remove it"))
     if n.dt is not None and n.dt > n.t_end:
         problems.append(("numerics.dt", f"{n.dt:g} s exceeds t_end = {n.t_end:g} s"))
     if n.min_steps_per_contact > n.steps_per_contact:

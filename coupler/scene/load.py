@@ -18,6 +18,7 @@ from pydantic import ValidationError
 from ..effects import assemble
 from .coupling import build_coupling, carve_spheres
 from .model import Fluid, Material, Scene, SceneError, Spheres, Walls
+from .budget import memory_problems
 from .packs import PackError, lattice_pack, random_pack
 from .schema import SceneSpec
 
@@ -54,6 +55,26 @@ def read_toml(path: Path) -> dict:
     except UnicodeDecodeError as exc:
         raise SceneError([("(file)", f"not valid TOML: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
                                      f"offset {exc.start})")], source=str(path)) from None
+    except RecursionError:
+        raise SceneError([("(file)", f"nested too deeply to read (a scene is at most {MAX_DEPTH} levels deep)")],
+                         source=str(path)) from None
+
+
+MAX_DEPTH = 16  # tables and arrays inside each other; the deepest real key is spheres[0].position[0] (4)
+
+
+def too_deep(raw) -> tuple[str, str] | None:
+    """The first key path nested deeper than MAX_DEPTH (walked without recursion)."""
+    stack = [(raw, "", 0)]
+    while stack:
+        node, path, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            return (path or "(top level)", f"nested more than {MAX_DEPTH} levels deep")
+        if isinstance(node, dict):
+            stack += [(v, f"{path}.{k}" if path else str(k), depth + 1) for k, v in node.items()]
+        elif isinstance(node, list):
+            stack += [(v, f"{path}[{i}]", depth + 1) for i, v in enumerate(node)]
+    return None
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -68,6 +89,9 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         parsed = tomllib.loads(f"v = {value.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         parsed = value.strip()
+    except RecursionError:
+        raise SceneError([(key, f"the value is nested too deeply (a scene is at most {MAX_DEPTH} levels deep)")],
+                         source="--set") from None
     return key.split("."), parsed
 
 
@@ -108,6 +132,10 @@ def _path(loc: tuple) -> str:
     return out or "(top level)"
 
 
+_BOUNDS = {"greater_than": ("gt", "greater than"), "greater_than_equal": ("ge", "greater than or equal to"),
+           "less_than": ("lt", "less than"), "less_than_equal": ("le", "less than or equal to")}
+
+
 def _schema_problems(exc: ValidationError) -> list[tuple[str, str]]:
     problems = []
     for err in exc.errors():
@@ -122,6 +150,11 @@ def _schema_problems(exc: ValidationError) -> list[tuple[str, str]]:
         else:
             found = err.get("input")
             shown = repr(found) if not isinstance(found, (dict, list)) or len(repr(found)) < 60 else type(found).__name__
+            if len(shown) > 80:  # a 5000-character string: its start and its length
+                shown = f"{shown[:40]}... ({len(found)} characters)"
+            bound = _BOUNDS.get(kind)
+            if bound is not None and isinstance((err.get("ctx") or {}).get(bound[0]), (int, float)):
+                msg = f"Input should be {bound[1]} {err['ctx'][bound[0]]:g}"  # 1e-09, not 0.000000001
             reason = f"{msg[0].lower() + msg[1:]} (found {shown})"
         problems.append((_path(loc), reason))
     # a union of float | list gives one error per branch: keep the first per path
@@ -246,12 +279,19 @@ def _build_fluid(spec: SceneSpec, dim: int, gravity: np.ndarray, with_gravity: b
 def load_scene(name_or_path: str, overrides: list[str] | None = None) -> Scene:
     """Read, override and validate a scene; raise :class:`SceneError` listing every problem."""
     path = resolve_scene_path(name_or_path)
-    raw = apply_overrides(read_toml(path), overrides or [])
+    raw = read_toml(path)
+    deep = too_deep(raw)
+    if deep is not None:  # before the overrides copy it (recursively)
+        raise SceneError([deep], source=str(path))
+    raw = apply_overrides(raw, overrides or [])
     return build_scene(raw, source=str(path))
 
 
 def build_scene(raw: dict, source: str = "scene") -> Scene:
     """Validate a scene given as a dict (as parsed from TOML) and build it."""
+    deep = too_deep(raw)
+    if deep is not None:  # before anything below recurses into it
+        raise SceneError([deep], source=source)
     try:
         spec = SceneSpec(**raw) if isinstance(raw, dict) else None
     except ValidationError as exc:
@@ -264,6 +304,11 @@ def build_scene(raw: dict, source: str = "scene") -> Scene:
         raise SceneError([("(top level)", str(exc))], source=source) from None
     problems: list[tuple[str, str]] = []
     dim = spec.dimension
+    from .checks import file_name_problems
+    problems += file_name_problems(spec)
+    memory = memory_problems(spec, dim)
+    if memory:  # before a lattice or a fluid block is laid out
+        raise SceneError(problems + memory, source=source)
 
     plan, effect_problems = assemble(spec.effects)
     problems += effect_problems

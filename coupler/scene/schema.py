@@ -49,6 +49,26 @@ Str = Annotated[str, Strict()]
 Vec = Annotated[list[Float], Field(min_length=2, max_length=3)]
 Positive = Annotated[float, Strict(), Field(gt=0)]
 
+# Bounds (issue 15): physically meaningful ranges, wide enough for any real scene and narrow
+# enough that no formula downstream (masses r^3 rho, contact times, Tait B = rho0 c_s^2 / 7,
+# closing speeds, step counts) overflows or underflows the float range.
+MAX_COORD = 1.0e6     # m: a domain coordinate (1000 km)
+MAX_SPEED = 1.0e5     # m/s: a velocity component or closing speed (meteoroids reach 7e4)
+Coord = Annotated[float, Strict(), Field(ge=-MAX_COORD, le=MAX_COORD)]
+Speed = Annotated[float, Strict(), Field(ge=-MAX_SPEED, le=MAX_SPEED)]
+Spin = Annotated[float, Strict(), Field(ge=-1.0e7, le=1.0e7)]         # rad/s
+Accel = Annotated[float, Strict(), Field(ge=-1.0e7, le=1.0e7)]        # m/s^2: 1e6 g (ultracentrifuge)
+CoordVec = Annotated[list[Coord], Field(min_length=2, max_length=3)]
+SpeedVec = Annotated[list[Speed], Field(min_length=2, max_length=3)]
+SpinVec = Annotated[list[Spin], Field(min_length=2, max_length=3)]
+AccelVec = Annotated[list[Accel], Field(min_length=2, max_length=3)]
+Radius = Annotated[float, Strict(), Field(ge=1.0e-9, le=1.0e4)]       # m: 1 nm .. 10 km
+Density = Annotated[float, Strict(), Field(ge=0.1, le=1.0e5)]         # kg/m^3: aerogel .. 4x osmium
+Modulus = Annotated[float, Strict(), Field(ge=1.0, le=1.0e13)]        # Pa: up to 8x diamond
+#: output file names: <name>.h5, <name>.checkpoint.h5.tmp, <name>.liggghts.log fit NAME_MAX (255)
+NAME_MAX = 200
+FileName = Annotated[str, Strict(), Field(min_length=1, max_length=NAME_MAX)]
+
 
 @dataclass(config=_CONFIG)
 class MaterialSpec:
@@ -60,20 +80,21 @@ class MaterialSpec:
     stiffness: linear contact stiffness c (N/m; N/m per metre of depth in 2D), used by ``linear``.
     """
 
-    density: Positive
-    E: Optional[Positive] = None
+    density: Density
+    E: Optional[Modulus] = None
     nu: Optional[Annotated[float, Strict(), Field(gt=-1.0, lt=0.5)]] = None
-    restitution: Optional[Annotated[float, Strict(), Field(gt=0.0, le=1.0)]] = None
-    friction: Optional[Annotated[float, Strict(), Field(ge=0.0)]] = None
-    stiffness: Optional[Positive] = None
+    # below 0.01 the calibrated damper has no solution in float (and LIGGGHTS needs >= 0.05)
+    restitution: Optional[Annotated[float, Strict(), Field(ge=0.01, le=1.0)]] = None
+    friction: Optional[Annotated[float, Strict(), Field(ge=0.0, le=10.0)]] = None
+    stiffness: Optional[Annotated[float, Strict(), Field(gt=0.0, le=1.0e15)]] = None
 
 
 @dataclass(config=_CONFIG)
 class DomainSpec:
     """Axis-aligned box [lo, hi] (m). ``walls = true`` puts a plane wall on every face."""
 
-    lo: Vec
-    hi: Vec
+    lo: CoordVec
+    hi: CoordVec
     walls: Bool = False
     wall_material: Optional[Str] = None
 
@@ -83,10 +104,10 @@ class SphereSpec:
     """One sphere (a disk of unit depth in 2D). omega: rad/s; in 2D a single number (about z)."""
 
     material: Str
-    radius: Positive
-    position: Vec
-    velocity: Optional[Vec] = None
-    omega: Optional[Union[Float, Vec]] = None
+    radius: Radius
+    position: CoordVec
+    velocity: Optional[SpeedVec] = None
+    omega: Optional[Union[Spin, SpinVec]] = None
     fixed: Bool = False
 
 
@@ -102,14 +123,14 @@ class PackSpec:
 
     kind: Literal["lattice", "random"]
     material: Str
-    radius: Positive
-    lo: Vec
-    hi: Vec
+    radius: Radius
+    lo: CoordVec
+    hi: CoordVec
     count: Optional[Annotated[int, Strict(), Field(gt=0)]] = None
-    spacing: Optional[Positive] = None
-    radius_max: Optional[Positive] = None
-    seed: Int = 0
-    velocity: Optional[Vec] = None
+    spacing: Optional[Annotated[float, Strict(), Field(gt=0.0, le=2.0 * MAX_COORD)]] = None
+    radius_max: Optional[Radius] = None
+    seed: Annotated[int, Strict(), Field(ge=0)] = 0
+    velocity: Optional[SpeedVec] = None
 
 
 @dataclass(config=_CONFIG)
@@ -120,8 +141,8 @@ class WallSpec:
     restitution and friction.
     """
 
-    point: Vec
-    normal: Vec
+    point: CoordVec
+    normal: CoordVec
     material: Optional[Str] = None
 
 
@@ -129,7 +150,7 @@ class WallSpec:
 class GravitySpec:
     """Gravitational acceleration (m/s^2); default (0, -9.81) in 2D, (0, 0, -9.81) in 3D."""
 
-    vector: Vec
+    vector: AccelVec
 
 
 @dataclass(config=_CONFIG)
@@ -157,7 +178,7 @@ class DEMSpec:
     damping_model: Literal["calibrated", "tsuji"] = "calibrated"
     clamp_normal_force: Bool = True
     inertia_2d: Literal["disk", "sphere"] = "disk"
-    skin: Optional[Positive] = None
+    skin: Optional[Annotated[float, Strict(), Field(gt=0.0, le=2.0 * MAX_COORD)]] = None
     force_velocity: Literal["predicted", "half_step"] = "predicted"
     tangential_model: Literal["coulomb", "liggghts"] = "coulomb"
     backend: Literal["native", "liggghts"] = "native"
@@ -168,9 +189,9 @@ class FluidBlockSpec:
     """A block of water particles on a lattice of spacing ``sph.spacing`` filling [lo, hi]
     (m); its top is the free surface (hydrostatic initial density under gravity)."""
 
-    lo: Vec
-    hi: Vec
-    velocity: Optional[Vec] = None
+    lo: CoordVec
+    hi: CoordVec
+    velocity: Optional[SpeedVec] = None
 
 
 @dataclass(config=_CONFIG)
@@ -192,19 +213,20 @@ class SPHSpec:
     off) repel with the same law and k (part of ``sph``: see sph/kernels.py).
     """
 
-    spacing: Positive
+    spacing: Annotated[float, Strict(), Field(ge=1.0e-7, le=1.0e3)]   # m
     h_factor: Annotated[float, Strict(), Field(gt=0.5, le=4.0)] = 1.5
-    rho0: Positive = 1000.0
-    c_s: Optional[Positive] = None
-    u_ref: Optional[Positive] = None
-    alpha: Optional[Annotated[float, Strict(), Field(ge=0.0)]] = None
-    beta: Annotated[float, Strict(), Field(ge=0.0)] = 0.0
+    rho0: Annotated[float, Strict(), Field(ge=0.1, le=1.0e5)] = 1000.0  # kg/m^3
+    # c_s: up to 7x the sound speed of diamond; u_ref = c_s / 10
+    c_s: Optional[Annotated[float, Strict(), Field(ge=1.0e-3, le=1.0e5)]] = None
+    u_ref: Optional[Annotated[float, Strict(), Field(ge=1.0e-4, le=1.0e4)]] = None
+    alpha: Optional[Annotated[float, Strict(), Field(ge=0.0, le=10.0)]] = None
+    beta: Annotated[float, Strict(), Field(ge=0.0, le=10.0)] = 0.0
     beta_s: Annotated[float, Strict(), Field(ge=0.125, le=0.5)] = 0.25
     ghost_pressure: Literal["hydrostatic", "copy"] = "hydrostatic"
     wall_slip: Literal["free", "no_slip"] = "free"
-    wall_repulsion_force: Optional[Positive] = None
-    wall_repulsion_distance: Optional[Positive] = None
-    pair_repulsion_distance: Optional[Annotated[float, Strict(), Field(ge=0.0)]] = None
+    wall_repulsion_force: Optional[Annotated[float, Strict(), Field(gt=0.0, le=1.0e15)]] = None
+    wall_repulsion_distance: Optional[Annotated[float, Strict(), Field(gt=0.0, le=1.0e3)]] = None
+    pair_repulsion_distance: Optional[Annotated[float, Strict(), Field(ge=0.0, le=1.0e3)]] = None
 
 
 @dataclass(config=_CONFIG)
@@ -232,16 +254,20 @@ class CouplingSpec:
 
     mode: Literal["synchronous", "subcycled"] = "subcycled"
     delta_w0_h: Annotated[float, Strict(), Field(gt=0.0, le=4.0)] = 1.0
-    k: Optional[Positive] = None
+    k: Optional[Annotated[float, Strict(), Field(gt=0.0, le=1.0e15)]] = None
     y_eq: Annotated[float, Strict(), Field(gt=-10.0, lt=1.0)] = 0.0
     y_eq_of: Literal["h", "delta_w0"] = "h"
-    reference_force: Union[Literal["hydrostatic", "dynamic"], Positive] = "hydrostatic"
-    settling_speed: Optional[Positive] = None
+    reference_force: Union[Literal["hydrostatic", "dynamic"], Annotated[float, Strict(), Field(gt=0.0, le=1.0e15)]] \
+        = "hydrostatic"
+    settling_speed: Optional[Annotated[float, Strict(), Field(gt=0.0, le=MAX_SPEED)]] = None
     ghost_mode: Literal["A", "B"] = "A"
     ghost_pressure: Literal["copy", "hydrostatic"] = "copy"
-    friction_mu: Optional[Positive] = None
-    friction_slope: Positive = 100.0
+    friction_mu: Optional[Annotated[float, Strict(), Field(gt=0.0, le=1.0e9)]] = None
+    friction_slope: Annotated[float, Strict(), Field(gt=0.0, le=1.0e9)] = 100.0
     friction_distance_h: Optional[Annotated[float, Strict(), Field(gt=0.0, le=4.0)]] = None
+
+
+MAX_OVERLAP = 0.05  # numerics.overlap_tolerance: largest initial overlap / smaller radius
 
 
 @dataclass(config=_CONFIG)
@@ -255,20 +281,25 @@ class NumericsSpec:
     "warn" (run it and say so loudly; for accuracy studies only).
     max_closing_speed (m/s): the fastest closing speed to resolve; default from the initial
     velocities plus free fall across the domain.
-    output_interval: time between output frames; default t_end / 100.
+    output_interval: time between output frames; default t_end / 100 (at most 100 000 frames).
     overlap_tolerance: largest initial overlap (sphere-sphere or sphere-wall) accepted, as a
-    fraction of the (smaller) radius; default 0.01 (a resting pack starts overlapping a little).
+    fraction of the (smaller) radius; default 0.01 (a resting pack starts overlapping a little),
+    at most 0.05: a deeper start stores enough elastic energy to launch the spheres (two granite
+    spheres at 0.9 r left at 826 m/s); let a pack settle instead.
+    max_steps: the most steps (DEM, or SPH where there are no spheres) a run may take; the run
+    estimates its steps and wall time from the plan before it starts and refuses above this.
     """
 
-    t_end: Positive
+    t_end: Annotated[float, Strict(), Field(gt=0.0, le=1.0e6)]  # s (11.6 days simulated)
     dt: Optional[Positive] = None
     beta_s: Annotated[float, Strict(), Field(ge=0.125, le=0.5)] = 0.2
     steps_per_contact: Annotated[float, Strict(), Field(ge=20.0)] = 50.0
     min_steps_per_contact: Annotated[float, Strict(), Field(ge=5.0)] = 20.0
     unresolved: Literal["reduce", "refuse", "warn"] = "reduce"
-    max_closing_speed: Optional[Positive] = None
+    max_closing_speed: Optional[Annotated[float, Strict(), Field(gt=0.0, le=MAX_SPEED)]] = None
     output_interval: Optional[Positive] = None
-    overlap_tolerance: Annotated[float, Strict(), Field(ge=0.0, lt=1.0)] = 0.01
+    overlap_tolerance: Annotated[float, Strict(), Field(ge=0.0, le=MAX_OVERLAP)] = 0.01
+    max_steps: Annotated[int, Strict(), Field(gt=0)] = 10_000_000
 
 
 @dataclass(config=_CONFIG)
@@ -279,7 +310,7 @@ class OutputSpec:
     native backend only), for ``coupler run --resume``."""
 
     directory: Str = "out"
-    name: Optional[Str] = None
+    name: Optional[FileName] = None
     enabled: Bool = True
     checkpoint_every: Annotated[int, Strict(), Field(ge=0)] = 1
 
@@ -288,7 +319,7 @@ class OutputSpec:
 class SceneSpec:
     """The whole scene file."""
 
-    name: Str
+    name: FileName
     dimension: Literal[2, 3]
     domain: DomainSpec
     effects: list[Str]

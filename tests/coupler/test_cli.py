@@ -29,7 +29,7 @@ def test_bad_scene_reports_keys_without_traceback(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert "effects[1]: unknown effect 'magic'" in proc.stderr
-    assert "materials.a.density: input should be greater than 0" in proc.stderr
+    assert "materials.a.density: input should be greater than or equal to 0.1 (found -1.0)" in proc.stderr
 
 
 def test_run_refuses_unresolved_step_with_message(tmp_path):

@@ -146,14 +146,14 @@ CASES = [
     Case("unknown-material-key", "materials.granite.Young", "unknown key", setin("materials.granite.Young", 1e9)),
     Case("unknown-sphere-key", "spheres[1].spin", "unknown key", setin("spheres.1.spin", 3.0)),
     # negative or zero sizes
-    Case("negative-radius", "spheres[1].radius", "greater than 0", setin("spheres.1.radius", -0.01)),
+    Case("negative-radius", "spheres[1].radius", "greater than or equal to 1e-09", setin("spheres.1.radius", -0.01)),
     Case("zero-t_end", "numerics.t_end", "greater than 0", setin("numerics.t_end", 0.0)),
     Case("negative-t_end", "numerics.t_end", "greater than 0", setin("numerics.t_end", -1.0)),
-    Case("negative-density", "materials.granite.density", "greater than 0", setin("materials.granite.density", -2.0)),
-    Case("negative-pack-radius", "packs[0].radius", "greater than 0",
+    Case("negative-density", "materials.granite.density", "greater than or equal to 0.1", setin("materials.granite.density", -2.0)),
+    Case("negative-pack-radius", "packs[0].radius", "greater than or equal to 1e-09",
          setin("packs", [{"kind": "lattice", "material": "granite", "radius": -0.01, "lo": [0.0, 0.0, 0.0],
                           "hi": [0.05, 0.05, 0.05]}])),
-    Case("negative-sph-spacing", "sph.spacing", "greater than 0", setin("sph.spacing", -0.02), make=fluid),
+    Case("negative-sph-spacing", "sph.spacing", "greater than or equal to 1e-07", setin("sph.spacing", -0.02), make=fluid),
     # geometry
     Case("overlapping-spheres", "spheres[0]", "overlaps spheres[1]", setin("spheres.0.position", [0.01, 0.0, 0.0])),
     Case("sphere-outside-domain", "spheres[0]", "not inside the domain", setin("spheres.0.position", [-0.095, 0, 0])),
