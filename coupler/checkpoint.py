@@ -11,9 +11,13 @@
   scene as run (TOML text, which ``--resume`` must match).
 
 There is no random state to keep: packs are drawn from their seed when the scene is
-built. A checkpoint is written to ``<file>.tmp``, flushed and fsynced, then renamed over
+built. A checkpoint is composed in memory (an HDF5 image), checked against the free space
+of its file system, written to ``<file>.tmp`` with plain writes, fsynced, then renamed over
 the previous one (``os.replace`` is atomic on POSIX), so a crash or SIGKILL at any moment
-leaves the last complete checkpoint readable. On the native backend a resumed run is
+leaves the last complete checkpoint readable, and a full disk (``ENOSPC``) is a plain
+:class:`NoSpaceError` that leaves it untouched (the partial ``.tmp`` is removed; HDF5 never
+holds a half-written file). The file records the DEM backend that wrote it (attribute
+``backend``). On the native backend a resumed run is
 bitwise identical to an uninterrupted one (one process, same thread count: the SPH pair
 sums add per-thread buffers in a fixed order). On the liggghts backend the atoms are put
 back and LIGGGHTS' setup rebuilds the forces, so the resumed run agrees to round-off growth;
@@ -22,7 +26,10 @@ refused there. Under MPI the distributed fluid is gathered to rank 0, which writ
 """
 from __future__ import annotations
 
+import errno
+import io
 import os
+import shutil
 from pathlib import Path
 
 import h5py
@@ -33,6 +40,47 @@ class CheckpointError(RuntimeError):
     """A checkpoint that cannot be used (missing, unreadable, or of another scene)."""
 
 
+class NoSpaceError(OSError):
+    """The output's file system is full (or the quota is spent): nothing more was written;
+    the message says what was being written and where the last good checkpoint is."""
+
+    def __init__(self, message: str):
+        super().__init__(errno.ENOSPC, message)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def is_no_space(exc: BaseException) -> bool:
+    """True for a full disk or quota, from the OS (errno) or from HDF5 (its message)."""
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return True
+    text = str(exc)
+    return "No space left on device" in text or "errno = 28," in text or "Disk quota exceeded" in text
+
+
+def free_bytes(directory: Path) -> float:
+    """Free bytes for an unprivileged writer on the file system of ``directory``."""
+    try:
+        st = os.statvfs(directory)
+        return float(st.f_bavail) * st.f_frsize
+    except OSError:
+        return float(shutil.disk_usage(directory).free)
+
+
+def _write_file(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` (plain writes; fsynced)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 def checkpoint_path(directory: str | Path, stem: str) -> Path:
     return Path(directory) / f"{stem}.checkpoint.h5"
 
@@ -41,15 +89,30 @@ def save(path: Path, groups: dict[str, dict], attrs: dict) -> None:
     """Write {group: {name: array or scalar}} and file attributes atomically to ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    with h5py.File(tmp, "w") as f:
+    image = io.BytesIO()
+    with h5py.File(image, "w") as f:
         for k, v in attrs.items():
             f.attrs[k] = v
         for gname, items in groups.items():
             g = f.create_group(gname)
             for name, value in items.items():
                 g[name] = value
-        f.flush()
-        os.fsync(f.id.get_vfd_handle())
+    data = image.getbuffer()
+    free = free_bytes(path.parent)
+    if free < len(data):
+        raise NoSpaceError(f"no space left on device: the checkpoint {path} needs {len(data) / 1e6:.3g} MB, "
+                           f"{free / 1e6:.3g} MB are free")
+    try:
+        _write_file(tmp, data)
+    except OSError as exc:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        if is_no_space(exc):
+            raise NoSpaceError(f"no space left on device while writing the checkpoint {path} "
+                               f"({len(data) / 1e6:.3g} MB)") from None
+        raise
     os.replace(tmp, path)
 
 
