@@ -5,10 +5,18 @@ LIGGGHTS calls ``exit(1)`` on its own errors, with no chance for Python to repor
 ``COUPLER_SUPERVISED=1``); when the child ends with an unexpected status, this parent reads
 the LIGGGHTS log (which echoes every command) and the deck written beside it (each command
 with the scene key it came from) and prints the error line and the key.
+
+Signals: the child runs in its own process group, so a terminal's Ctrl-C reaches only this
+parent, which forwards it (and SIGTERM, SIGHUP) to the child once per signal: the first makes
+the child save a checkpoint after its current frame and exit with 130, a second stops it at
+once, a third kills it (SIGKILL, for a child stuck inside LIGGGHTS). The parent never kills
+the child on its own while it saves (``subprocess.run`` did, 0.25 s after a Ctrl-C). The child
+also gets SIGTERM should the parent die (``PR_SET_PDEATHSIG``), so it never runs on alone.
 """
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -47,19 +55,58 @@ def write_deck(deck_path: Path, commands: list[tuple[str, str]]) -> None:
     Path(deck_path).write_text("".join(f"{cmd}    # key: {key}\n" for cmd, key in commands))
 
 
-def run_supervised(argv: list[str], log_path: Path, deck_path: Path) -> int:
-    """Run ``argv`` as a child; report a LIGGGHTS exit. Returns the child's status."""
+FORWARDED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the parent dies (Linux; elsewhere nothing)."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def run_supervised(argv: list[str], log_path: Path, deck_path: Path, env: dict | None = None) -> int:
+    """Run ``argv`` as a child (``env``: extra environment); forward signals to it (see the
+    module doc); report a LIGGGHTS exit. Returns the child's status."""
     for p in (log_path, deck_path):
         try:
             Path(p).unlink()
         except FileNotFoundError:
             pass
-    env = {**os.environ, ENV_FLAG: "1"}
-    proc = subprocess.run(argv, env=env)
-    if proc.returncode not in HANDLED:
+    env = {**os.environ, **(env or {}), ENV_FLAG: "1"}
+    proc = subprocess.Popen(argv, env=env, process_group=0, preexec_fn=_die_with_parent)
+    received = []
+
+    def forward(signum, _frame):
+        received.append(signum)
+        try:
+            proc.send_signal(signal.SIGKILL if len(received) >= 3 else signum)
+        except ProcessLookupError:
+            pass
+    old = {}
+    for sig in FORWARDED:
+        try:
+            old[sig] = signal.signal(sig, forward)
+        except ValueError:  # not the main thread: the child gets no forwarded signals
+            pass
+    try:
+        rc = proc.wait()
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    if rc not in HANDLED:
+        if rc < 0 and received:
+            print(f"the run was killed (signal {signal.Signals(-rc).name}) after {len(received)} signals to stop",
+                  file=sys.stderr)
+            return 130
         if Path(log_path).exists():
             print(fatal_report(log_path, read_deck(deck_path)), file=sys.stderr)
+        elif rc < 0:
+            print(f"the run was ended by signal {signal.Signals(-rc).name} before LIGGGHTS started", file=sys.stderr)
         else:
-            print(f"the run ended with status {proc.returncode} before LIGGGHTS started", file=sys.stderr)
+            print(f"the run ended with status {rc} before LIGGGHTS started", file=sys.stderr)
         return 3
-    return proc.returncode
+    return rc
