@@ -116,19 +116,26 @@ class LiggghtsDEM(DEMBackend):
         """Put the saved atoms back (each rank writes its own, by id) and run LIGGGHTS' setup
         (``run 0``: atoms re-exchanged, neighbour lists and forces rebuilt). The forces are
         recomputed from the full-step velocity where the interrupted run had the half-step
-        one, so a resumed run agrees within round-off growth, not bitwise."""
+        one, so a resumed run agrees within round-off growth, not bitwise. A native
+        checkpoint (spins in ``w``, no ``dt``) gives the same sphere state; its step comes
+        with the runner's step choice at the next advance."""
         from ...checkpoint import CheckpointError
         if self.scene.plan.has("tangential_friction"):
-            raise CheckpointError("the liggghts backend cannot restore its tangential contact history "
+            raise CheckpointError("the liggghts backend cannot restore a tangential contact history "
                                   "(tangential_friction): resume this scene with --dem native")
         ids = self.engine.local_ids()
-        for name, key in (("x", "x"), ("v", "v"), ("omega", "omega")):
+        spin = "omega" if "omega" in d else "w"
+        n = self.count
+        for key in ("x", "v", spin, "f_ext", "t_ext"):
+            if np.shape(d[key]) != (n, 3):
+                raise CheckpointError(f"checkpoint array {key} has shape {np.shape(d[key])}, the run {(n, 3)}")
+        for name, key in (("x", "x"), ("v", "v"), ("omega", spin)):
             if len(ids):
                 self.engine.local_vectors(name)[:, :] = np.asarray(d[key])[ids]
         self._time = float(d["time"])
         self.f_ext[:, :] = d["f_ext"]
         self.t_ext[:, :] = d["t_ext"]
-        if abs(float(d["dt"]) - self.dt) > 1e-12 * self.dt:
+        if "dt" in d and abs(float(d["dt"]) - self.dt) > 1e-12 * self.dt:
             self.dt = float(d["dt"])
             self.engine.command(f"timestep {self.dt!r}", "numerics.dt")
         self.engine.command("run 0", "numerics")

@@ -122,8 +122,12 @@ class NativeDEM(DEMBackend):
         return out
 
     def restore_state(self, d: dict) -> None:
-        """Continue from :meth:`checkpoint_state`'s arrays (bitwise)."""
+        """Continue from :meth:`checkpoint_state`'s arrays (bitwise), or from the sphere state
+        of a liggghts checkpoint (:meth:`_restore_spheres`)."""
         from ...checkpoint import restore_arrays
+        if "w" not in d and "omega" in d:
+            self._restore_spheres(d)
+            return
         restore_arrays(self, d, self._STATE)
         for t, (j, xi) in enumerate(self.hist):
             j[...], xi[...] = d[f"hist{t}_j"], d[f"hist{t}_xi"]
@@ -132,6 +136,35 @@ class NativeDEM(DEMBackend):
         self.nbr_start = np.ascontiguousarray(d["nbr_start"], dtype=np.int64)
         self.nbr_idx = np.ascontiguousarray(d["nbr_idx"], dtype=np.int64)
         self._time = float(d["time"])
+
+    def _restore_spheres(self, d: dict) -> None:
+        """Continue from another backend's sphere state (x, v, omega, external load, time):
+        the neighbour list and the contact forces are rebuilt from it as at the start (the
+        contact history starts empty, the orientation from the identity: that backend keeps
+        neither; the runner refuses a liggghts checkpoint of a scene with
+        tangential_friction)."""
+        from ...checkpoint import CheckpointError
+        for name, key in (("x", "x"), ("v", "v"), ("w", "omega"), ("f_ext", "f_ext"), ("t_ext", "t_ext")):
+            value = np.asarray(d[key], dtype=float)
+            if value.shape != getattr(self, name).shape:
+                raise CheckpointError(f"checkpoint array {key} has shape {value.shape}, the run {getattr(self, name).shape}")
+            getattr(self, name)[...] = value
+        self._time = float(d["time"])
+        self.q[...] = 0.0
+        self.q[:, 0] = 1.0
+        for j, xi in self.hist:
+            j[...] = -1
+            xi[...] = 0.0
+        for wh in self.whist:
+            wh[...] = 0.0
+        self.stats_f[...] = 0.0
+        self.nbr_start, self.nbr_idx = K.build_neighbours(self.x, self.radius, self.skin, self.dim)
+        self.x_ref[...] = self.x
+        (aj, axi), (bj, bxi) = self.hist[0], self.hist[1]
+        K.contact_forces(self.x, self.v, self.w, self.radius, self.inv_mass, self.mat, self.nbr_start, self.nbr_idx,
+                         self.wall_p, self.wall_n, self.wall_m, self.props, self.flags, aj, axi, aj, axi, bj, bxi,
+                         self.whist[0], self.whist[0], self.whist[1], 0.0, 0.0, 0.0, self.fc, self.tc,
+                         self.stats_i, self.stats_f)
 
     def total_force(self) -> np.ndarray:
         """Contact + external + gravity force (N) at the last evaluation, (N, 3)."""
