@@ -1,11 +1,14 @@
 """The ``coupler`` command: run, validate, scenes, study, bench.
 
-A bad scene prints every problem with its key path and exits with status 2; a run stopped by
-a stability guard exits with 3, an interrupted one with 130; no traceback.
+A bad scene prints every problem with its key path and exits with status 2 (so do an
+unusable or busy output directory, and a run whose estimated steps exceed
+``numerics.max_steps``); a run stopped by a stability guard or a full disk exits with 3, an
+interrupted one with 130; no traceback.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -18,19 +21,44 @@ def _add_scene_args(p: argparse.ArgumentParser) -> None:
                    help="override a scene key by dotted path, e.g. numerics.t_end=0.01 (repeatable)")
 
 
+def _estimate(scene, backend=None):
+    """The run's steps and wall time; a run above numerics.max_steps is a bad scene."""
+    from .estimate import estimate, step_problems
+    from .scene import SceneError
+    est = estimate(scene, backend)
+    found = step_problems(scene, est)
+    if found:
+        raise SceneError(found, source=scene.source)
+    return est
+
+
 def cmd_validate(args) -> int:
     from .scene import SceneError, load_scene
     scene = load_scene(args.scene, args.overrides)
     s = scene.spheres
+    est = _estimate(scene)
     print(f"{scene.source}: OK — {scene.dimension}D, {s.count} spheres, {scene.walls.count} walls, "
           f"t_end = {scene.numerics.t_end:g} s")
     if args.plan:
         print(scene.plan.describe())
+        print(est.describe())
     return 0
 
 
+def _with_backend(argv: list[str], backend: str) -> list[str]:
+    """argv with the value of --dem (only that: `--out auto` stays a directory) replaced."""
+    out = list(argv)
+    for k, a in enumerate(out):
+        if a == "--dem=auto":
+            out[k] = f"--dem={backend}"
+        elif a == "auto" and k > 0 and out[k - 1] == "--dem":
+            out[k] = backend
+    return out
+
+
 def cmd_run(args) -> int:
-    from .runner import liggghts_paths, run_scene
+    from .outdir import held_env, output_lock
+    from .runner import liggghts_paths, mpi_rank, run_scene, writes_output
     from .scene import SceneError, load_scene
     scene = load_scene(args.scene, args.overrides)
     backend = args.dem or scene.dem.backend
@@ -39,21 +67,42 @@ def cmd_run(args) -> int:
         backend = "liggghts" if "liggghts" in available_backends() else "native"
         print(f"DEM backend: {backend}")
         if args.argv is None:
-            sys.argv = [a if a != "auto" else backend for a in sys.argv]
+            sys.argv = _with_backend(sys.argv, backend)
         else:
-            args.argv = [a if a != "auto" else backend for a in args.argv]
+            args.argv = _with_backend(args.argv, backend)
+    supervise = False
     if backend == "liggghts":
         from .dem.liggghts import deck
         from .dem.liggghts.supervise import needs_supervisor, run_supervised
         found = deck.problems(scene)
         if found:
             raise SceneError(found, source=f"{scene.source} (liggghts backend)")
-        if needs_supervisor():
-            log_path, deck_path = liggghts_paths(scene, args.out)
+        supervise = needs_supervisor()
+    est = _estimate(scene, backend)  # before anything is written: a run of days is refused here
+    out = args.out if args.out is not None else args.resume
+    key = "--out" if args.out is not None else "--resume" if args.resume is not None else "output.directory"
+    directory = Path(out) if out is not None else Path(scene.output.directory)
+    if args.resume is not None and not Path(args.resume).is_dir():
+        from .checkpoint import CheckpointError
+        raise CheckpointError(f"no checkpoint in {args.resume}: not a directory (give the output directory of the "
+                              "interrupted run)")
+    lock = None
+    if mpi_rank() == 0 and (supervise or writes_output(scene, backend)):
+        lock = output_lock(directory, key)  # refuses a directory another run is using
+    with (lock if lock is not None else contextlib.nullcontext()):
+        if supervise:
+            log_path, deck_path = liggghts_paths(scene, out)
             return run_supervised([sys.executable, "-m", "coupler.cli", *sys.argv[1:]] if args.argv is None
-                                  else [sys.executable, "-m", "coupler.cli", *args.argv], log_path, deck_path)
-    progress = False if args.no_progress else None
-    result = run_scene(scene, out_dir=args.out, backend_name=backend, progress=progress, resume=args.resume)
+                                  else [sys.executable, "-m", "coupler.cli", *args.argv], log_path, deck_path,
+                                  env=held_env(directory))
+        if mpi_rank() == 0:
+            print(est.describe())
+        progress = False if args.no_progress else None
+        result = run_scene(scene, out_dir=args.out, backend_name=backend, progress=progress, resume=args.resume)
+    return _report(scene, result)
+
+
+def _report(scene, result) -> int:
     if result.rank != 0:
         return 0
     if not hasattr(result, "step"):  # a fluid run
@@ -97,6 +146,8 @@ def cmd_scenes(args) -> int:
 
 
 def cmd_study(args) -> int:
+    from .outdir import prepare
+    prepare(args.out, "--out")
     if args.study == "collision":
         from .studies.collision import main as study_main
         return study_main(out=Path(args.out), quick=args.quick)
@@ -132,6 +183,17 @@ def cmd_bench(args) -> int:
         from .bench.coupled import main as bench_main
         return bench_main(sizes=args.sizes or [20000], steps=args.steps or 50, json_path=args.json)
     raise SystemExit(f"unknown benchmark {args.what!r}")
+
+
+def _positive_int(text: str) -> int:
+    """An argparse type: a whole number above 0 (argparse prints the error, exit 2)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{value} is not above 0")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -174,12 +236,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks (print a table, optionally write JSON)")
     p.add_argument("what", choices=["dem", "sph", "coupled", "scaling"])
-    p.add_argument("--sizes", type=int, nargs="+", default=None,
+    p.add_argument("--sizes", type=_positive_int, nargs="+", default=None,
                    help="sphere counts (dem: 1000 10000) or fluid particle counts (sph: 10000 50000 200000; "
                         "coupled: 20000, with 100 spheres; scaling: 200000, 1 vs 2 ranks)")
-    p.add_argument("--steps", type=int, default=None, help="timed steps per size (dem: 2000, sph: 20, coupled: 50)")
+    p.add_argument("--steps", type=_positive_int, default=None,
+                   help="timed steps per size (dem: 2000, sph: 20, coupled: 50)")
     p.add_argument("--json", default=None, help="write the results to this JSON file")
-    p.add_argument("--repeats", type=int, default=3,
+    p.add_argument("--repeats", type=_positive_int, default=3,
                    help="scaling: runs of each configuration, interleaved; the median is reported (default 3)")
     p.set_defaults(func=cmd_bench)
     return parser
@@ -190,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     that no rank waits forever in a collective the failing one will never join."""
     from .runner import mpi_world_size
     if mpi_world_size() <= 1:
-        return _main(argv)
+        return _exit_clean(_main(argv))
     try:
         rc = _main(argv)
     except BaseException:
@@ -201,13 +264,26 @@ def main(argv: list[str] | None = None) -> int:
         from mpi4py import MPI
         sys.stderr.flush()
         MPI.COMM_WORLD.Abort(rc)
+    return _exit_clean(rc)
+
+
+def _exit_clean(rc: int) -> int:
+    """rc, or, when a full disk left HDF5 holding a file it cannot flush, end the process
+    now (os._exit): HDF5's own exit-time clean-up would crash it (SIGSEGV) after the message."""
+    from . import runner
+    if runner.HDF5_UNCLEAN:
+        import os
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)
     return rc
 
 
 def _main(argv: list[str] | None = None) -> int:
     from .dem import BackendUnavailable
     from .dem.timestep import UnresolvedContactError
-    from .checkpoint import CheckpointError
+    from .checkpoint import CheckpointError, NoSpaceError
+    from .outdir import OutputBusy, OutputDirError
     from .runner import Interrupted
     from .scene import SceneError
     args = build_parser().parse_args(argv)
@@ -217,9 +293,12 @@ def _main(argv: list[str] | None = None) -> int:
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
         return 2
-    except (UnresolvedContactError, BackendUnavailable) as exc:
+    except (UnresolvedContactError, BackendUnavailable, OutputBusy, OutputDirError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except NoSpaceError as exc:
+        print(f"error: the run was stopped: {exc}", file=sys.stderr)
+        return 3
     except UnicodeDecodeError as exc:
         # a binary scene file: tomllib decodes it as UTF-8 and read_toml lets the error through
         if getattr(args, "scene", None) is None or not isinstance(exc.object, bytes):
@@ -236,7 +315,7 @@ def _main(argv: list[str] | None = None) -> int:
         return 2
     except Interrupted as exc:
         where = (f"; checkpoint {exc.checkpoint}: continue with --resume {exc.checkpoint.parent}"
-                 if exc.checkpoint is not None else " (no checkpoint: output.checkpoint_every = 0 or liggghts)")
+                 if exc.checkpoint is not None else f" (no checkpoint: {exc.why_not or 'none kept'})")
         print(f"interrupted at t = {exc.time:g} s{where}", file=sys.stderr)
         return 130
     except KeyboardInterrupt:

@@ -70,16 +70,129 @@ def _output_path(scene: Scene, out_dir) -> Path:
 
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C (SIGINT) or SIGTERM stopped a run after its last frame; ``checkpoint`` is the
-    file it left (None without checkpoints)."""
+    file it left (None without checkpoints, ``why_not`` saying why)."""
 
-    def __init__(self, t: float, checkpoint: Path | None):
+    def __init__(self, t: float, checkpoint: Path | None, why_not: str = ""):
         super().__init__(f"interrupted at t = {t:g} s")
-        self.time, self.checkpoint = t, checkpoint
+        self.time, self.checkpoint, self.why_not = t, checkpoint, why_not
+
+
+#: set when HDF5 was left holding a file it could not flush (a full disk): its exit-time
+#: clean-up would then crash the process, so the command ends with os._exit (coupler.cli)
+HDF5_UNCLEAN = False
+
+
+class _GuardedWriter:
+    """The run's :class:`RunWriter` behind a full-disk guard (issue 15).
+
+    Before each frame the free space of the output's file system is compared with what the
+    frame can take (a new chunk of every time series, the XDMF rewritten beside the file);
+    short of it, nothing is written and :class:`NoSpaceError` stops the run with the file
+    closed cleanly. A write that still fails with ENOSPC (another process filled the disk)
+    is undone: the frame is cut from every series, so HDF5 has nothing pending, and the file
+    closed; only if HDF5 cannot close it is :data:`HDF5_UNCLEAN` set. Frames after the last
+    checkpoint are dropped by ``--resume`` anyway, so no frame of the output is lost that the
+    checkpoint does not hold."""
+
+    MARGIN = 1 << 20  # bytes kept free beyond the estimate (HDF5 metadata, the log)
+
+    def __init__(self, writer: RunWriter):
+        self.w = writer
+        self.path = writer.path
+        self.file = writer.file
+        self.sphere_series = writer.sphere_series
+        self._series = None  # (dataset, rows a chunk, bytes a chunk) of every time series
+
+    def _need(self) -> float:
+        """Bytes the next frame can take: a new chunk of each series whose last chunk is
+        full (HDF5 allocates whole chunks), the XDMF file rewritten beside the old one."""
+        if self._series is None:
+            import h5py
+            found = []
+
+            def visit(_name, obj):
+                if isinstance(obj, h5py.Dataset) and obj.maxshape and obj.maxshape[0] is None:
+                    chunk = obj.chunks if obj.chunks else (1,) + obj.shape[1:]
+                    found.append((obj, chunk[0], int(np.prod(chunk)) * obj.dtype.itemsize))
+            self.w.file.visititems(visit)
+            self._series = found
+        need = sum(size for ds, rows, size in self._series if ds.shape[0] % rows == 0)
+        xdmf = self.w.xdmf_path.stat().st_size if self.w.xdmf_path.exists() else 0
+        return need + 1.2 * xdmf + 4096 + self.MARGIN
+
+    def write(self, t: float, **frame) -> None:
+        from .checkpoint import NoSpaceError, free_bytes, is_no_space
+        spheres = frame.get("spheres")
+        if spheres is not None and spheres.orientation is None and self.w.sphere_series is not None \
+                and "orientation" in self.w.sphere_series.extra:
+            # a native run resumed on liggghts, which keeps no orientation: the rest is NaN
+            import dataclasses
+            frame["spheres"] = dataclasses.replace(spheres, orientation=np.full((spheres.position.shape[0], 4), np.nan))
+        frames = len(self.w.times)
+        need, free = self._need(), free_bytes(self.path.parent)
+        if free < need:
+            raise NoSpaceError(f"no space left on device for frame {frames} of {self.path}: it needs about "
+                               f"{need / 1e6:.3g} MB, {free / 1e6:.3g} MB are free on {self.path.parent}")
+        try:
+            self.w.write(t, **frame)
+        except (OSError, RuntimeError) as exc:
+            if not is_no_space(exc):
+                raise
+            self._undo(frames)
+            raise NoSpaceError(f"no space left on device while writing frame {frames} of {self.path} (the frame "
+                               "was dropped, the file closed)") from None
+
+    def _undo(self, frames: int) -> None:
+        """Cut the failed frame from every series and close the file (see class doc)."""
+        global HDF5_UNCLEAN
+        w = self.w
+        try:
+            for series in (w.sphere_series, w.contact_series, w.fluid_series):
+                if series is not None:
+                    series.truncate(frames)
+            w.times = w.times[:frames]
+            w.file.flush()
+        except Exception:  # noqa: BLE001 - the close below is what matters
+            pass
+        try:
+            w.close()
+        except Exception:  # noqa: BLE001
+            HDF5_UNCLEAN = True
+            w.file = None  # never touch it again
+        tmp = w.xdmf_path.with_suffix(".xdmf.tmp")
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+
+    def close(self) -> None:
+        global HDF5_UNCLEAN
+        if self.w.file is None:
+            return
+        try:
+            self.w.close()
+        except Exception as exc:  # noqa: BLE001
+            from .checkpoint import is_no_space
+            if not is_no_space(exc):
+                raise
+            HDF5_UNCLEAN = True
+            self.w.file = None
 
 
 def _mpi_lor():
     from mpi4py import MPI
     return MPI.LOR
+
+
+def checkpoint_backend(groups: dict, attrs: dict) -> str:
+    """The DEM backend that wrote a checkpoint: its ``backend`` attribute, or (files written
+    before it existed) what its arrays show ("w": native, "omega": liggghts)."""
+    if "backend" in attrs:
+        return str(attrs["backend"])
+    dem = groups.get("dem")
+    if dem is None:
+        return "sph"
+    return "native" if "w" in dem else "liggghts"
 
 
 class _Checkpoints:
@@ -96,7 +209,21 @@ class _Checkpoints:
         # gathered), rank 0 writes
         self.comm = comm
         self.rank = rank
-        self.enabled = self.every > 0 and all(hasattr(p, "checkpoint_state") for p in parts.values())
+        self.scene = scene
+        dem = parts.get("dem")
+        self.backend = getattr(dem, "name", "native") if dem is not None else "sph"
+        self.why_not = ""  # why this run keeps no checkpoints
+        if self.every <= 0:
+            self.why_not = "output.checkpoint_every = 0"
+        elif self.backend == "liggghts" and scene.plan.has("tangential_friction"):
+            # LIGGGHTS' tangential contact history is out of reach: such a checkpoint could
+            # be resumed on neither backend
+            self.why_not = "the liggghts backend cannot save its tangential contact history (tangential_friction)"
+        elif not all(hasattr(p, "checkpoint_state") for p in parts.values()):
+            self.why_not = "this backend keeps no checkpoints"
+        self.enabled = not self.why_not
+        self.saved = -1  # frames of the last checkpoint this run wrote (-1: none yet)
+        self.cross_backend = ""  # set by resume() when the checkpoint is another backend's
         self.toml = _toml_text(scene.raw)
         self.stop = False
         self._old = {}
@@ -126,13 +253,25 @@ class _Checkpoints:
             return None
         from .checkpoint import save
         attrs = {"frames": frames, "scene_toml": self.toml, "dt": choice.dt, "t_contact": choice.t_contact,
-                 "v_close": choice.v_close, "steps_per_contact": choice.steps_per_contact, "source": choice.source}
+                 "v_close": choice.v_close, "steps_per_contact": choice.steps_per_contact, "source": choice.source,
+                 "backend": self.backend}
         states = {k: p.checkpoint_state() for k, p in self.parts.items()}  # collective under MPI
         if self.rank == 0:
             save(self.path, states, attrs)
         if self.comm is not None:
             self.comm.Barrier()  # the file is complete before any rank goes on (or stops)
+        self.saved = frames
         return self.path
+
+    def last_good(self) -> str:
+        """Where the last complete checkpoint is (for a message)."""
+        if not self.enabled:
+            return f"no checkpoint is kept ({self.why_not})"
+        if self.saved >= 0:
+            return f"the last good checkpoint is {self.path} (frame {self.saved}): continue with --resume {self.path.parent}"
+        if self.path.is_file():
+            return f"the checkpoint {self.path} is intact: continue with --resume {self.path.parent}"
+        return "no checkpoint was written yet"
 
     def should_stop(self) -> bool:
         """A signal was received (on any rank, under MPI: all stop together)."""
@@ -144,11 +283,22 @@ class _Checkpoints:
         """Restore every part from ``directory``'s checkpoint; returns (frames done, step choice)."""
         from .checkpoint import CheckpointError, checkpoint_path, load
         if not self.enabled:
-            raise CheckpointError("this run keeps no checkpoints (output.checkpoint_every = 0)")
+            raise CheckpointError(f"this run keeps no checkpoints ({self.why_not})")
         groups, attrs = load(checkpoint_path(directory, self.path.name[:-len(".checkpoint.h5")]))
         if attrs.get("scene_toml") != self.toml:
             raise CheckpointError("the scene differs from the one the checkpoint was written by (file or --set "
                                   "overrides changed): resume with the same scene and overrides")
+        written_by = checkpoint_backend(groups, attrs)
+        if "dem" in self.parts and written_by != self.backend:
+            if written_by == "liggghts" and self.scene.plan.has("tangential_friction"):
+                raise CheckpointError("this checkpoint was written by the liggghts backend, which cannot save its "
+                                      "tangential contact history (tangential_friction): it cannot be resumed on "
+                                      "either backend; run the scene again (on --dem native its checkpoints keep "
+                                      "the whole history)")
+            self.cross_backend = (f"resuming a {written_by} checkpoint on the {self.backend} backend: the sphere "
+                                  f"state (positions, velocities, spins, external load) carries over and the "
+                                  f"contact forces are rebuilt from it, so the run agrees with an uninterrupted one "
+                                  f"to round-off growth, not bitwise")
         from sph.solver import StateMismatchError
         for k, p in self.parts.items():
             try:
@@ -172,11 +322,38 @@ def run_scene(scene: Scene, out_dir: str | Path | None = None, backend_name: str
     current frame and raises :class:`Interrupted`."""
     if resume is not None and out_dir is None:
         out_dir = resume
+    if writes_output(scene, backend_name) and mpi_rank() == 0:  # rank 0 holds the output directory for the job
+        from .outdir import output_lock
+        directory = Path(out_dir) if out_dir is not None else Path(scene.output.directory)
+        with output_lock(directory, "--out" if out_dir is not None else "output.directory"):
+            return _run_scene(scene, out_dir, backend_name, progress, log, comm, resume)
+    return _run_scene(scene, out_dir, backend_name, progress, log, comm, resume)
+
+
+def _run_scene(scene: Scene, out_dir, backend_name, progress, log, comm, resume) -> RunResult:
     if scene.fluid is not None and scene.spheres.count:
         return run_coupled(scene, out_dir, backend_name, progress, log, comm, resume)
     if scene.fluid is not None:
         return run_fluid(scene, out_dir, progress, log, resume)
     return run_dem(scene, out_dir, backend_name, progress, log, comm, resume)
+
+
+def writes_output(scene: Scene, backend_name: str | None = None) -> bool:
+    """True when a run of ``scene`` writes into its output directory (output, checkpoints,
+    or the LIGGGHTS log and deck)."""
+    backend = backend_name or scene.dem.backend
+    return bool(scene.output.enabled or scene.output.checkpoint_every > 0
+                or (backend == "liggghts" and scene.spheres.count))
+
+
+def mpi_rank() -> int:
+    """This process's rank in its MPI job (0 outside mpirun), from the launcher's
+    environment, without initialising MPI."""
+    import os
+    for key in ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"):
+        if os.environ.get(key, "").isdigit():
+            return int(os.environ[key])
+    return 0
 
 
 class RunStopped(FloatingPointError):
@@ -206,6 +383,7 @@ def _frames(scene: Scene, ck: _Checkpoints, done: int, choice: StepChoice, advan
     ``watch()`` counts what has left the domain (reported when it grows, never dropped).
     A stability guard's error (the state before the failed step kept) is saved as the last
     good state and re-raised as :class:`RunStopped`."""
+    from .checkpoint import NoSpaceError
     t_end = scene.numerics.t_end
     interval = scene.output_interval
     frames = max(1, math.ceil(t_end / interval - 1e-9))
@@ -227,7 +405,9 @@ def _frames(scene: Scene, ck: _Checkpoints, done: int, choice: StepChoice, advan
                             f"the output's 'outside' series)")
                     seen[what] = count
                 if ck.should_stop():
-                    raise Interrupted(t, ck.save(k + 1, choice, force=True))
+                    raise Interrupted(t, ck.save(k + 1, choice, force=True), ck.why_not)
+    except NoSpaceError as exc:
+        raise NoSpaceError(f"{exc}. Nothing more was written; {ck.last_good()} once there is space") from None
     except FloatingPointError as exc:
         from sph.solver import RunawayError
         if isinstance(exc, RunawayError) and ck.enabled:
@@ -274,15 +454,64 @@ def _fluid_frame(scene: Scene, solver) -> dict | None:
     return fields
 
 
+class _DensityGuard:
+    """Warns when the fluid's density leaves the weakly compressible range, |rho/rho0 - 1| >
+    ``LIMIT`` (3 %, the range where Tait with c_s = 10 u_max is a fair model of water): a
+    guard on the output, not on the run, which goes on. The worst deviation is kept in the
+    output file's attribute ``max_density_deviation``."""
+
+    LIMIT = 0.03
+
+    def __init__(self, scene: Scene, log, messages: list | None = None):
+        self.rho0, self.c_s = scene.fluid.rho0, scene.fluid.c_s
+        self.log, self.messages = log, messages if messages is not None else []
+        self.worst = 0.0
+        self.warned = 0.0
+
+    def __call__(self, t: float, fields: dict | None, writer=None) -> None:
+        if fields is None:
+            return
+        rho = fields["density"]
+        if len(rho) == 0:
+            return
+        lo, hi = float(rho.min()), float(rho.max())
+        dev = max(hi / self.rho0 - 1.0, 1.0 - lo / self.rho0)
+        if dev > self.worst:
+            self.worst = dev
+            if writer is not None and writer.w.file is not None:
+                writer.w.file.attrs["max_density_deviation"] = dev
+        if dev > self.LIMIT and dev > 1.5 * self.warned:
+            self.warned = dev
+            msg = (f"warning: t = {t:g} s: the fluid density spans {lo:.4g}-{hi:.4g} kg/m^3, {100 * dev:.0f} % from "
+                   f"rho0 = {self.rho0:g}: beyond the weakly compressible range (about {100 * self.LIMIT:.0f} %), the "
+                   f"fluid is being compressed; the results are not those of water. Raise the sound speed "
+                   f"(c_s = {self.c_s:g} m/s; sph.c_s, or sph.u_ref with c_s = 10 u_ref) to 10x the fastest flow")
+            self.messages.append(msg)
+            self.log(msg)
+
+
 def _writer(scene: Scene, out_dir, attrs: dict, resume, done: int, spheres=None, fluid_mass=None):
     """A new output file, or the interrupted run's reopened after its ``done`` frames."""
+    from .checkpoint import NoSpaceError, free_bytes, is_no_space
     path = _output_path(scene, out_dir)
     if resume is not None:
         if not path.is_file():
             from .checkpoint import CheckpointError
             raise CheckpointError(f"no output file {path} to continue")
-        return RunWriter.reopen(path, done + 1), path
-    return RunWriter(path, attrs, _toml_text(scene.raw), spheres=spheres, fluid_mass=fluid_mass), path
+        return _GuardedWriter(RunWriter.reopen(path, done + 1)), path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if free_bytes(path.parent) < _GuardedWriter.MARGIN:
+        raise NoSpaceError(f"no space left on device for the output {path}: "
+                           f"{free_bytes(path.parent) / 1e6:.3g} MB are free on {path.parent}")
+    try:
+        writer = RunWriter(path, attrs, _toml_text(scene.raw), spheres=spheres, fluid_mass=fluid_mass)
+    except (OSError, RuntimeError) as exc:
+        if not is_no_space(exc):
+            raise
+        global HDF5_UNCLEAN
+        HDF5_UNCLEAN = True
+        raise NoSpaceError(f"no space left on device while creating the output {path}") from None
+    return _GuardedWriter(writer), path
 
 
 def run_fluid(scene: Scene, out_dir, progress, log, resume=None) -> "FluidRunResult":
@@ -308,6 +537,7 @@ def run_fluid(scene: Scene, out_dir, progress, log, resume=None) -> "FluidRunRes
     interval, t_end = scene.output_interval, scene.numerics.t_end
     start = time.perf_counter()
     last = [first]
+    density = _DensityGuard(scene, log)
 
     def advance(k):
         solver.advance_to(min(t_end, (k + 1) * interval))
@@ -317,6 +547,7 @@ def run_fluid(scene: Scene, out_dir, progress, log, resume=None) -> "FluidRunRes
         last[0] = _fluid_frame(scene, solver)
         if writer is not None:
             writer.write(solver.time, fluid=last[0])
+        density(solver.time, last[0], writer)
 
     def watch():
         return {} if last[0] is None else {"fluid particles": last[0]["outside"]}
@@ -366,6 +597,8 @@ def _resume(ck: _Checkpoints, resume, choice: StepChoice, log) -> tuple[int, Ste
     if resume is not None:
         done, choice = ck.resume(resume)
     messages = [choice.message] if choice.message else []
+    if ck.cross_backend:
+        messages.insert(0, ck.cross_backend)
     for m in messages:
         log(m)
     return done, choice, messages
@@ -474,6 +707,8 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
         stepper.advance_to(min(t_end, (k + 1) * interval))
         return stepper.time
 
+    density = _DensityGuard(scene, log, messages)
+
     def write():
         stats = backend.contact_stats()
         st = backend.state()
@@ -481,6 +716,7 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
         if writer is not None:
             writer.write(st.time, spheres=st, stats=stats, fluid=last[0],
                          spheres_outside=outside_counts(scene, sphere_x=st.position)["spheres"])
+        density(st.time, last[0], writer)
 
     def watch():
         out = outside_counts(scene, sphere_x=backend.state().position)
