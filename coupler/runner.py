@@ -455,37 +455,39 @@ def _fluid_frame(scene: Scene, solver) -> dict | None:
 
 
 class _DensityGuard:
-    """Warns when the fluid's density leaves the weakly compressible range, |rho/rho0 - 1| >
-    ``LIMIT`` (3 %, the range where Tait with c_s = 10 u_max is a fair model of water): a
-    guard on the output, not on the run, which goes on. The worst deviation is kept in the
-    output file's attribute ``max_density_deviation``."""
+    """Warns when the fluid is compressed beyond the weakly compressible range, rho / rho0 - 1
+    > ``LIMIT`` (3 %: Tait with c_s = 10 u_max keeps a liquid within ~1 %): a guard on the
+    output, not on the run, which goes on. Only compression counts: free-surface particles
+    that separate (a splash) lose density in the continuity form without being compressed
+    (the shipped dam break reaches 850 kg/m^3 in its splash while its densest particle stays
+    at 1020). The extremes are kept in the output file's attributes ``max_density_ratio`` and
+    ``min_density_ratio`` (rho / rho0)."""
 
     LIMIT = 0.03
 
     def __init__(self, scene: Scene, log, messages: list | None = None):
         self.rho0, self.c_s = scene.fluid.rho0, scene.fluid.c_s
         self.log, self.messages = log, messages if messages is not None else []
-        self.worst = 0.0
+        self.hi, self.lo = -math.inf, math.inf
         self.warned = 0.0
 
     def __call__(self, t: float, fields: dict | None, writer=None) -> None:
-        if fields is None:
+        if fields is None or len(fields["density"]) == 0:
             return
         rho = fields["density"]
-        if len(rho) == 0:
-            return
-        lo, hi = float(rho.min()), float(rho.max())
-        dev = max(hi / self.rho0 - 1.0, 1.0 - lo / self.rho0)
-        if dev > self.worst:
-            self.worst = dev
-            if writer is not None and writer.w.file is not None:
-                writer.w.file.attrs["max_density_deviation"] = dev
-        if dev > self.LIMIT and dev > 1.5 * self.warned:
-            self.warned = dev
-            msg = (f"warning: t = {t:g} s: the fluid density spans {lo:.4g}-{hi:.4g} kg/m^3, {100 * dev:.0f} % from "
-                   f"rho0 = {self.rho0:g}: beyond the weakly compressible range (about {100 * self.LIMIT:.0f} %), the "
-                   f"fluid is being compressed; the results are not those of water. Raise the sound speed "
-                   f"(c_s = {self.c_s:g} m/s; sph.c_s, or sph.u_ref with c_s = 10 u_ref) to 10x the fastest flow")
+        lo, hi = float(rho.min()) / self.rho0, float(rho.max()) / self.rho0
+        if (hi > self.hi or lo < self.lo) and writer is not None and writer.w.file is not None:
+            writer.w.file.attrs["max_density_ratio"] = max(hi, self.hi)
+            writer.w.file.attrs["min_density_ratio"] = min(lo, self.lo)
+        self.hi, self.lo = max(hi, self.hi), min(lo, self.lo)
+        excess = hi - 1.0
+        if excess > self.LIMIT and excess > 1.5 * self.warned:
+            self.warned = excess
+            msg = (f"warning: t = {t:g} s: the fluid is compressed by {100 * excess:.0f} % (density "
+                   f"{lo * self.rho0:.4g}-{hi * self.rho0:.4g} kg/m^3, rho0 = {self.rho0:g}): beyond the weakly "
+                   f"compressible range (about {100 * self.LIMIT:.0f} %): the flow is too fast for c_s = "
+                   f"{self.c_s:g} m/s and the results are not those of a nearly incompressible liquid. Raise the "
+                   f"sound speed (sph.c_s, or sph.u_ref with c_s = 10 u_ref) to 10x the fastest flow speed")
             self.messages.append(msg)
             self.log(msg)
 

@@ -286,8 +286,9 @@ class NumericsSpec:
     fraction of the (smaller) radius; default 0.01 (a resting pack starts overlapping a little),
     at most 0.05: a deeper start stores enough elastic energy to launch the spheres (two granite
     spheres at 0.9 r left at 826 m/s); let a pack settle instead.
-    max_steps: the most steps (DEM, or SPH where there are no spheres) a run may take; the run
-    estimates its steps and wall time from the plan before it starts and refuses above this.
+    max_steps: the most steps (DEM, or SPH where there are no spheres) a run may take, default
+    1e8 (about 6 h for 1000 spheres); ``coupler run`` estimates the steps and wall time from
+    the plan, prints them, and refuses above this (``coupler/estimate.py``).
     """
 
     t_end: Annotated[float, Strict(), Field(gt=0.0, le=1.0e6)]  # s (11.6 days simulated)
@@ -299,7 +300,7 @@ class NumericsSpec:
     max_closing_speed: Optional[Annotated[float, Strict(), Field(gt=0.0, le=MAX_SPEED)]] = None
     output_interval: Optional[Positive] = None
     overlap_tolerance: Annotated[float, Strict(), Field(ge=0.0, le=MAX_OVERLAP)] = 0.01
-    max_steps: Annotated[int, Strict(), Field(gt=0)] = 10_000_000
+    max_steps: Annotated[int, Strict(), Field(gt=0)] = 100_000_000
 
 
 @dataclass(config=_CONFIG)

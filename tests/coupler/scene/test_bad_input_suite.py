@@ -1,6 +1,8 @@
-"""The bad-input suite (issue 7): malformed or physically impossible scenes, each run through
-the real ``coupler`` command. Every one exits with status 2 and one message naming the key
-with the reason; none shows a traceback; none reaches LIGGGHTS.
+"""The bad-input suite (issues 7 and 15): malformed or physically impossible scenes, each run
+through the real ``coupler`` command. Every one exits with status 2 and one message naming the
+key with the reason; none shows a traceback; none reaches LIGGGHTS or the run itself (the
+issue-15 cases go through ``coupler run``: each is refused before anything heavy starts,
+and writes nothing).
 
 Most cases call :func:`coupler.cli.main` in-process (fast); a few go through a subprocess
 to prove there is no traceback end to end. The LIGGGHTS cases run with ``--dem liggghts``
@@ -15,6 +17,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -127,9 +130,20 @@ class Case:
     args: tuple = ()            # extra arguments; "--dem" makes it a `coupler run`
     single: bool = True         # the message lists exactly one problem
     marks: tuple = field(default=())
+    out: str | None = None      # --out instead of tmp/out: "file" (an existing file), or a path as given
 
 
 LIG = ("--dem", "liggghts")
+RUN = ("--dem", "native")  # a `coupler run`: refused before anything heavy runs
+
+
+def pack(**kw) -> Callable[[dict], None]:
+    return setin("packs", [{"kind": "lattice", "material": "granite", "radius": 0.01, "lo": [0.03, 0.03, 0.03],
+                            "hi": [0.09, 0.09, 0.09], **kw}])
+
+
+def nested(depth: int) -> str:
+    return 'name = "x"\nv = ' + "[" * depth + "]" * depth + "\n"
 STEP = both(setin("numerics.dt", 2e-5), setin("numerics.unresolved", "refuse"))  # ~4.5 steps a contact
 
 CASES = [
@@ -232,6 +246,63 @@ CASES = [
     Case("pack-hi-inf", "packs[0].hi[0]", "finite number",
          setin("packs", [{"kind": "lattice", "material": "granite", "radius": 0.01, "lo": [0.0, 0.0, 0.0],
                           "hi": [math.inf, 0.05, 0.05]}])),
+    # issue 15: values that passed the schema and then overflowed, hung or blew up
+    Case("pack-seed-negative", "packs[0].seed", "greater than or equal to 0",
+         pack(kind="random", count=3, seed=-1), args=RUN),
+    Case("t_end-1e308", "numerics.t_end", "less than or equal to 1e+06", setin("numerics.t_end", 1e308), args=RUN),
+    Case("modulus-1e308", "materials.granite.E", "less than or equal to 1e+13",
+         setin("materials.granite.E", 1e308), args=RUN),
+    Case("gravity-1e308", "gravity.vector[2]", "greater than or equal to -1e+07",
+         both(setin("effects", ["hertz", "gravity"]), setin("gravity", {"vector": [0.0, 0.0, -1e308]})), args=RUN),
+    Case("radius-1e-300", "spheres[0].radius", "greater than or equal to 1e-09", setin("spheres.0.radius", 1e-300),
+         args=RUN),
+    Case("output_interval-1e-300", "numerics.output_interval", "1e+296 output frames",
+         setin("numerics.output_interval", 1e-300), args=RUN),
+    Case("restitution-1e-300", "materials.granite.restitution", "greater than or equal to 0.01",
+         both(setin("effects", ["hertz", "damping"]), setin("materials.granite.restitution", 1e-300)), args=RUN),
+    Case("sph-rho0-1e308", "sph.rho0", "less than or equal to 100000", setin("sph.rho0", 1e308), make=fluid,
+         args=RUN),
+    Case("wall-repulsion-1e308", "sph.wall_repulsion_force", "less than or equal to 1e+15",
+         both(setin("effects", ["gravity", "sph", "wall_repulsion"]), setin("domain.walls", True),
+              setin("sph.wall_repulsion_force", 1e308)), make=fluid, args=RUN),
+    Case("wall-repulsion-too-stiff-for-the-step", "sph.wall_repulsion_force", "more than numerics.max_steps",
+         both(setin("effects", ["gravity", "sph", "wall_repulsion"]), setin("domain.walls", True),
+              setin("sph.wall_repulsion_force", 1e15), setin("numerics.t_end", 10.0)), make=fluid, args=RUN),
+    Case("u_ref-1e160", "sph.u_ref", "less than or equal to 10000",
+         both(setin("sph.c_s", DEL), setin("sph.u_ref", 1e160)), make=fluid, args=RUN),
+    Case("domain-1e308", "domain.lo[0]", "greater than or equal to -1e+06",
+         both(setin("domain.lo", [-1e308] * 3), setin("domain.hi", [1e308] * 3)), args=RUN, single=False),
+    Case("fluid-needs-terabytes", "fluid", "of memory",
+         both(setin("domain.lo", [-100.0] * 3), setin("domain.hi", [100.0] * 3), setin("sph.spacing", 0.05),
+              setin("fluid", [{"lo": [-100.0, -100.0, -100.0], "hi": [0.0, 100.0, 100.0]},
+                              {"lo": [0.0, -100.0, -100.0], "hi": [100.0, 100.0, 100.0]}])), make=fluid, args=RUN),
+    Case("lattice-pack-needs-petabytes", "packs[0]", "of memory",
+         setin("packs", [{"kind": "lattice", "material": "granite", "radius": 1e-6, "lo": [-0.1, -0.1, -0.1],
+                          "hi": [0.1, 0.1, 0.1]}]), args=RUN),
+    Case("random-pack-needs-terabytes", "packs[0]", "of memory",
+         setin("packs", [{"kind": "random", "material": "granite", "radius": 0.01, "count": 10 ** 12,
+                          "lo": [-0.1, -0.1, -0.1], "hi": [0.1, 0.1, 0.1]}]), args=RUN),
+    Case("toml-nested-100000-deep", "(file)", "nested too deeply", text=nested(100_000), args=RUN),
+    Case("toml-nested-40-deep", "v[0]", "nested more than 16 levels deep", text=nested(40), args=RUN),
+    Case("name-5000-characters", "name", "at most 200 characters (found 'xxx", setin("name", "x" * 5000), args=RUN),
+    Case("name-escapes-out", "name", "must be a plain file name", setin("name", "../escaped"), args=RUN),
+    Case("output-name-absolute", "output.name", "must be a plain file name",
+         setin("output", {"name": "/tmp/escaped"}), args=RUN),
+    Case("out-is-a-file", "--out", "is a file, not a directory", out="file", args=RUN),
+    Case("out-is-dev-null", "--out", "is a device, not a directory", out="/dev/null", args=RUN),
+    Case("out-cannot-be-created", "--out", "cannot create the directory", out="file/sub", args=RUN),
+    Case("initial-overlap-1.8-R*", "spheres[0]", "overlaps spheres[1]",
+         both(setin("spheres.0.position", [-0.0055, 0.0, 0.0]), setin("spheres.1.position", [0.0055, 0.0, 0.0])),
+         args=RUN),
+    Case("overlap-tolerance-above-0.05", "numerics.overlap_tolerance", "less than or equal to 0.05",
+         both(setin("numerics.overlap_tolerance", 0.95), setin("spheres.0.position", [-0.0055, 0.0, 0.0]),
+              setin("spheres.1.position", [0.0055, 0.0, 0.0])), args=RUN),
+    Case("fluid-only-with-dt", "numerics.dt", "fluid-only run", setin("numerics.dt", 1e-5), make=fluid, args=RUN),
+    Case("fluid-blocks-overlap", "fluid[1]", "overlaps fluid[0]",
+         setin("fluid", [{"lo": [-0.1, -0.1, -0.1], "hi": [0.0, 0.0, 0.0]},
+                         {"lo": [-0.06, -0.1, -0.1], "hi": [0.0, 0.0, 0.0]}]), make=fluid, args=RUN),
+    Case("steps-above-max_steps", "numerics.max_steps", "more than numerics.max_steps = 1e+08",
+         setin("numerics.t_end", 1000.0), args=RUN),
 ]
 
 
@@ -261,7 +332,11 @@ def scene_file(case: Case, tmp_path: Path) -> str:
 
 def argv(case: Case, scene: str, tmp_path: Path) -> list[str]:
     if "--dem" in case.args:
-        return ["run", scene, "--out", str(tmp_path / "out"), "--no-progress", *case.args]
+        out = str(tmp_path / "out")
+        if case.out is not None:
+            (tmp_path / "file").write_text("not a directory\n")
+            out = case.out if case.out.startswith("/") else str(tmp_path / case.out)
+        return ["run", scene, "--out", out, "--no-progress", *case.args]
     return ["validate", scene, *case.args]
 
 
@@ -277,6 +352,16 @@ def liggghts_forbidden(monkeypatch):
     monkeypatch.setenv(supervise.ENV_FLAG, "1")  # so a scene that got through would run in-process
 
 
+@pytest.fixture
+def run_forbidden(monkeypatch):
+    """Fail the test if a bad scene reaches the run (nothing heavy may start)."""
+    from coupler import runner
+
+    def forbidden(*_a, **_k):
+        raise AssertionError("a bad scene reached the run")
+    monkeypatch.setattr(runner, "run_scene", forbidden)
+
+
 def check_message(text: str, case: Case) -> None:
     assert "Traceback" not in text, text
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
@@ -287,17 +372,21 @@ def check_message(text: str, case: Case) -> None:
 
 
 @pytest.mark.parametrize("case", [pytest.param(c, id=c.id, marks=c.marks) for c in CASES])
-def test_bad_scene_gives_one_clear_message(case, tmp_path, capsys, liggghts_forbidden):
+def test_bad_scene_gives_one_clear_message(case, tmp_path, capsys, liggghts_forbidden, run_forbidden):
     scene = scene_file(case, tmp_path)
+    start = time.perf_counter()
     rc = main(argv(case, scene, tmp_path))
+    seconds = time.perf_counter() - start
     out, err = capsys.readouterr()
     assert rc == 2, out + err
     check_message(err, case)
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+    assert not Path("/tmp/escaped.h5").exists() and not (tmp_path / "escaped.h5").exists()
+    assert seconds < 10, f"refused only after {seconds:.1f} s"
 
 
 def test_suite_covers_the_issue():
-    assert len(CASES) >= 32
+    assert len(CASES) >= 32 + 28
     assert len({c.id for c in CASES}) == len(CASES)
 
 
