@@ -282,19 +282,25 @@ class _Checkpoints:
     def resume(self, directory) -> tuple[int, StepChoice]:
         """Restore every part from ``directory``'s checkpoint; returns (frames done, step choice)."""
         from .checkpoint import CheckpointError, checkpoint_path, load
-        if not self.enabled:
+        if self.every <= 0:
             raise CheckpointError(f"this run keeps no checkpoints ({self.why_not})")
         groups, attrs = load(checkpoint_path(directory, self.path.name[:-len(".checkpoint.h5")]))
         if attrs.get("scene_toml") != self.toml:
             raise CheckpointError("the scene differs from the one the checkpoint was written by (file or --set "
                                   "overrides changed): resume with the same scene and overrides")
         written_by = checkpoint_backend(groups, attrs)
+        tangential = self.scene.plan.has("tangential_friction")
+        if "dem" in self.parts and written_by == "liggghts" and tangential:
+            raise CheckpointError("this checkpoint was written by the liggghts backend, which cannot save its "
+                                  "tangential contact history (tangential_friction): it cannot be resumed on "
+                                  "either backend; run the scene again (on --dem native its checkpoints keep "
+                                  "the whole history)")
+        if self.backend == "liggghts" and tangential:
+            raise CheckpointError("the liggghts backend cannot restore a tangential contact history "
+                                  "(tangential_friction): resume this scene with --dem native")
+        if not self.enabled:
+            raise CheckpointError(f"this run keeps no checkpoints ({self.why_not})")
         if "dem" in self.parts and written_by != self.backend:
-            if written_by == "liggghts" and self.scene.plan.has("tangential_friction"):
-                raise CheckpointError("this checkpoint was written by the liggghts backend, which cannot save its "
-                                      "tangential contact history (tangential_friction): it cannot be resumed on "
-                                      "either backend; run the scene again (on --dem native its checkpoints keep "
-                                      "the whole history)")
             self.cross_backend = (f"resuming a {written_by} checkpoint on the {self.backend} backend: the sphere "
                                   f"state (positions, velocities, spins, external load) carries over and the "
                                   f"contact forces are rebuilt from it, so the run agrees with an uninterrupted one "
