@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 from pathlib import Path
 
@@ -73,11 +74,13 @@ def cmd_run(args) -> int:
     supervise = False
     if backend == "liggghts":
         from .dem.liggghts import deck
-        from .dem.liggghts.supervise import needs_supervisor, run_supervised
+        from .dem.liggghts.supervise import ENV_FLAG, die_with_parent, needs_supervisor, run_supervised
         found = deck.problems(scene)
         if found:
             raise SceneError(found, source=f"{scene.source} (liggghts backend)")
         supervise = needs_supervisor()
+        if os.environ.get(ENV_FLAG) == "1":
+            die_with_parent()  # the supervised child: never run on without the supervisor
     est = _estimate(scene, backend)  # before anything is written: a run of days is refused here
     out = args.out if args.out is not None else args.resume
     key = "--out" if args.out is not None else "--resume" if args.resume is not None else "output.directory"

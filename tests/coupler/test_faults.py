@@ -248,6 +248,14 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _alive(pid: int) -> bool:
+    """The process exists and is not a zombie (an orphan's zombie may wait for a reaper)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def _slow_liggghts(tmp_path) -> tuple[Path, Path]:
     """1000 spheres, 6000 steps a frame: frames of about a second (well over 0.25 s)."""
     raw = drop(count=1000, spacing=0.0101, t_end=0.5, interval=0.05, E=5.0e7)
@@ -291,7 +299,7 @@ def test_sigterm_to_the_supervisor_reaches_the_liggghts_child(tmp_path):
         assert "interrupted at t =" in err
         assert frames_in(ck) >= 2
         time.sleep(0.2)
-        assert not any(Path(f"/proc/{k}").exists() for k in kids), "the child runs on without its parent"
+        assert not any(_alive(k) for k in kids), "the child runs on without its parent"
     finally:
         for k in kids:
             try:
@@ -300,6 +308,29 @@ def test_sigterm_to_the_supervisor_reaches_the_liggghts_child(tmp_path):
                 pass
         if p.poll() is None:
             p.kill()
+
+
+@needs_liggghts
+def test_a_killed_supervisor_takes_its_child_with_it_after_a_save(tmp_path):
+    """SIGKILL cannot be forwarded: the child gets SIGTERM from the kernel (PDEATHSIG)."""
+    scene, out = _slow_liggghts(tmp_path)
+    ck = out / "drop.checkpoint.h5"
+    p = cli("run", str(scene), "--dem", "liggghts", "--out", str(out), "--no-progress")
+    kids = []
+    try:
+        wait_for(lambda: frames_in(ck) >= 1, p, what="the first checkpoint")
+        kids = _children(p.pid)
+        p.kill()
+        _, err = p.communicate(timeout=120)  # the pipes close when the child has gone too
+        assert "interrupted at t =" in err, err  # the child's own message: it saved and stopped
+        assert frames_in(ck) >= 2
+        assert not any(_alive(k) for k in kids)
+    finally:
+        for k in kids:
+            try:
+                os.kill(k, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
 
 
 # ----------------------------------------------------------------------------- resume on the other backend
@@ -399,12 +430,12 @@ def test_run_prints_its_plan_and_refuses_one_of_days(tmp_path, capsys):
     assert main(["run", str(scene), "--out", str(tmp_path / "o"), "--no-progress", "--dem", "native"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("plan: about 1") and "DEM steps of" in out and "of wall time (estimate)" in out
-    assert main(["validate", str(scene), "--set", "numerics.t_end=1000.0"]) == 2
+    long = write(tmp_path / "long.toml", drop(t_end=1.0e5, interval=100.0))  # 200 spheres, 4.7e9 steps
+    assert main(["validate", str(long)]) == 2
     err = capsys.readouterr().err
-    assert "numerics.max_steps: the run needs about" in err and "days of wall time" in err
-    assert main(["validate", str(scene), "--set", "numerics.t_end=1000.0", "--set", "numerics.max_steps=10000000000",
-                 "--plan"]) == 0
-    assert "plan: about" in capsys.readouterr().out
+    assert "numerics.max_steps: the run needs about 4.73e+09 steps" in err and "days of wall time" in err
+    assert main(["validate", str(long), "--set", "numerics.max_steps=10000000000", "--plan"]) == 0
+    assert "plan: about 4.73e+09 DEM steps" in capsys.readouterr().out
 
 
 def test_memory_estimate_refuses_above_half_the_machine(tmp_path):

@@ -58,14 +58,23 @@ def write_deck(deck_path: Path, commands: list[tuple[str, str]]) -> None:
 FORWARDED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
-def _die_with_parent() -> None:
-    """In the child, before exec: SIGTERM when the parent dies (Linux; elsewhere nothing)."""
+ENV_PARENT = "COUPLER_SUPERVISOR_PID"
+
+
+def die_with_parent() -> None:
+    """In a supervised child: SIGTERM when the supervisor dies (Linux ``PR_SET_PDEATHSIG``;
+    elsewhere nothing), so the child saves and stops instead of running on alone. Called
+    by the child itself (not in ``preexec_fn``, which is unsafe in a threaded parent); a
+    supervisor already gone by then is noticed by its pid."""
     try:
         import ctypes
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
-        pass
+        return
+    parent = os.environ.get(ENV_PARENT, "")
+    if parent.isdigit() and os.getppid() != int(parent):
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def run_supervised(argv: list[str], log_path: Path, deck_path: Path, env: dict | None = None) -> int:
@@ -76,8 +85,8 @@ def run_supervised(argv: list[str], log_path: Path, deck_path: Path, env: dict |
             Path(p).unlink()
         except FileNotFoundError:
             pass
-    env = {**os.environ, **(env or {}), ENV_FLAG: "1"}
-    proc = subprocess.Popen(argv, env=env, process_group=0, preexec_fn=_die_with_parent)
+    env = {**os.environ, **(env or {}), ENV_FLAG: "1", ENV_PARENT: str(os.getpid())}
+    proc = subprocess.Popen(argv, env=env, process_group=0)
     received = []
 
     def forward(signum, _frame):
@@ -99,7 +108,7 @@ def run_supervised(argv: list[str], log_path: Path, deck_path: Path, env: dict |
             signal.signal(sig, handler)
     if rc not in HANDLED:
         if rc < 0 and received:
-            print(f"the run was killed (signal {signal.Signals(-rc).name}) after {len(received)} signals to stop",
+            print(f"the run was ended by {signal.Signals(-rc).name} ({len(received)} signal(s) to stop forwarded to it)",
                   file=sys.stderr)
             return 130
         if Path(log_path).exists():
