@@ -74,10 +74,10 @@ class NativeDEM(DEMBackend):
         self.x_ref = self.x.copy()
         # contact forces of the initial state (history untouched: written to a scratch table)
         (aj, axi), (bj, bxi) = self.hist[0], self.hist[1]
-        K.contact_forces(self.x, self.v, self.w, self.radius, self.inv_mass, self.mat, self.nbr_start, self.nbr_idx,
-                         self.wall_p, self.wall_n, self.wall_m, self.props, self.flags, aj, axi, aj, axi, bj, bxi,
-                         self.whist[0], self.whist[0], self.whist[1], 0.0, 0.0, 0.0, self.fc, self.tc,
-                         self.stats_i, self.stats_f)
+        K.contact_forces(self.x, self.v, self.w, self.v, self.w, False, self.radius, self.inv_mass, self.mat,
+                         self.nbr_start, self.nbr_idx, self.wall_p, self.wall_n, self.wall_m, self.props, self.flags,
+                         aj, axi, aj, axi, bj, bxi, self.whist[0], self.whist[0], self.whist[1], 0.0, 0.0, 0.0,
+                         self.fc, self.tc, self.stats_i, self.stats_f)
 
     @property
     def count(self) -> int:

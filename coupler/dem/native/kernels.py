@@ -20,7 +20,9 @@ which ``stats_i`` counters prove in the tests):
   projected onto the current tangent plane each step, and a damper ``g_t v_t`` (same
   coefficient as the normal one), limited by Coulomb ``mu |F_n|``: by default the whole
   force (``dem.tangential_model = "coulomb"``); ``"liggghts"`` limits the spring only and
-  adds the damper while sticking, as LIGGGHTS 3.8 does (see :func:`_coulomb`).
+  adds the damper while sticking, as LIGGGHTS 3.8 does (see :func:`_coulomb`). Velocity
+  Verlet increments xi by ``dt u_t(v_{n+1/2})`` (midpoint rule, second order) while the
+  dampers see the predicted v_{n+1} (see :func:`advance`).
 - walls: the same law with the wall as a sphere of infinite radius and mass
   (``R* = r_i``, ``m* = m_i``, SPEC [choice]).
 
@@ -181,25 +183,33 @@ def _coulomb(xx, xy, xz, vtx, vty, vtz, kt, gt, cap, total):
 
 
 @jit
-def _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt, cap, a_force, a_out, dt, total):
-    """Tangential force (from the "read" history advanced by a_force dt v_t) and the
-    displacement to store (the "base" history advanced by a_out dt v_t), both projected
-    onto the current tangent plane and limited by :func:`_coulomb`."""
-    fx, fy, fz = _project(rx + a_force * dt * vtx, ry + a_force * dt * vty, rz + a_force * dt * vtz, ex, ey, ez)
-    ox, oy, oz = _project(bx + a_out * dt * vtx, by + a_out * dt * vty, bz + a_out * dt * vtz, ex, ey, ez)
+def _tangential(ex, ey, ez, utx, uty, utz, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt, cap, a_force, a_out, dt,
+                total):
+    """Tangential force (from the "read" history advanced by a_force dt u_t) and the
+    displacement to store (the "base" history advanced by a_out dt u_t), both projected
+    onto the current tangent plane and limited by :func:`_coulomb` with the damper at v_t.
+
+    u_t is the slip velocity that increments the spring, v_t the one of the damper: velocity
+    Verlet's predicted mode hands v_{n+1/2} (midpoint rule, second order, as the drift of
+    the positions) and the predicted v_{n+1} (the force's own time) respectively; otherwise
+    they are the same."""
+    fx, fy, fz = _project(rx + a_force * dt * utx, ry + a_force * dt * uty, rz + a_force * dt * utz, ex, ey, ez)
+    ox, oy, oz = _project(bx + a_out * dt * utx, by + a_out * dt * uty, bz + a_out * dt * utz, ex, ey, ez)
     fx, fy, fz, _x, _y, _z = _coulomb(fx, fy, fz, vtx, vty, vtz, kt, gt, cap, total)
     _a, _b, _c, ox, oy, oz = _coulomb(ox, oy, oz, vtx, vty, vtz, kt, gt, cap, total)
     return fx, fy, fz, ox, oy, oz
 
 
 @jit
-def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
-                   h_read_j, h_read_xi, h_base_j, h_base_xi, h_out_j, h_out_xi, wh_read, wh_base, wh_out,
+def contact_forces(x, v, w, vs, ws, split, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props,
+                   flags, h_read_j, h_read_xi, h_base_j, h_base_xi, h_out_j, h_out_xi, wh_read, wh_base, wh_out,
                    a_force, a_out, dt, f, tq, stats_i, stats_f):
     """Contact forces and torques of all sphere-sphere and sphere-wall contacts into f, tq.
 
+    v, w: the velocities of the dampers (normal and tangential); vs, ws: those whose slip
+    u_t increments the tangential spring, read only when ``split`` (else u_t = v_t).
     a_force, a_out: the tangential displacement used for the force is
-    ``read + a_force dt v_t`` and the one stored is ``base + a_out dt v_t`` (velocity
+    ``read + a_force dt u_t`` and the one stored is ``base + a_out dt u_t`` (velocity
     Verlet: 1, 1; predictor-corrector: 0, 1/2 at the step's start and 0, 1 at the midpoint)."""
     n = x.shape[0]
     law = flags[F_LAW]
@@ -283,6 +293,17 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                 cz = vrz - (sx * ey - sy * ex)
                 cn = cx * ex + cy * ey + cz * ez
                 vtx, vty, vtz = cx - cn * ex, cy - cn * ey, cz - cn * ez
+                if split:  # the spring's slip u_t, from (vs, ws)
+                    sx = li * ws[i, 0] + lj * ws[j, 0]
+                    sy = li * ws[i, 1] + lj * ws[j, 1]
+                    sz = li * ws[i, 2] + lj * ws[j, 2]
+                    cx = vs[i, 0] - vs[j, 0] - (sy * ez - sz * ey)
+                    cy = vs[i, 1] - vs[j, 1] - (sz * ex - sx * ez)
+                    cz = vs[i, 2] - vs[j, 2] - (sx * ey - sy * ex)
+                    cn = cx * ex + cy * ey + cz * ez
+                    utx, uty, utz = cx - cn * ex, cy - cn * ey, cz - cn * ez
+                else:
+                    utx, uty, utz = vtx, vty, vtz
                 if law == LAW_HERTZ:
                     kt = 8.0 * props[a, b, P_GSTAR] * math.sqrt(R_star * delta)
                 else:
@@ -302,7 +323,7 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                         break
                     if h_base_j[i, q] < 0:
                         break
-                t = _tangential(ex, ey, ez, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt,
+                t = _tangential(ex, ey, ez, utx, uty, utz, vtx, vty, vtz, rx, ry, rz, bx, by, bz, kt, gt,
                                 props[a, b, P_MU] * abs(fn), a_force, a_out, dt, total)
                 if nout < maxc:
                     h_out_j[i, nout] = j
@@ -373,12 +394,22 @@ def contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, w
                     cz = v[i, 2] - (sx * ey - sy * ex)
                     cn = cx * ex + cy * ey + cz * ez
                     vtx, vty, vtz = cx - cn * ex, cy - cn * ey, cz - cn * ez
+                    if split:
+                        sx, sy, sz = li * ws[i, 0], li * ws[i, 1], li * ws[i, 2]
+                        cx = vs[i, 0] - (sy * ez - sz * ey)
+                        cy = vs[i, 1] - (sz * ex - sx * ez)
+                        cz = vs[i, 2] - (sx * ey - sy * ex)
+                        cn = cx * ex + cy * ey + cz * ez
+                        utx, uty, utz = cx - cn * ex, cy - cn * ey, cz - cn * ez
+                    else:
+                        utx, uty, utz = vtx, vty, vtz
                     if law == LAW_HERTZ:
                         kt = 8.0 * props[a, b, P_GSTAR] * math.sqrt(R_star * delta)
                     else:
                         kt = 2.0 / 7.0 * props[a, b, P_C]
                     gt = props[a, b, P_DAMP] * math.sqrt(kt * m_star) if damp else 0.0
-                    t = _tangential(ex, ey, ez, vtx, vty, vtz, wh_read[i, k, 0], wh_read[i, k, 1], wh_read[i, k, 2],
+                    t = _tangential(ex, ey, ez, utx, uty, utz, vtx, vty, vtz,
+                                    wh_read[i, k, 0], wh_read[i, k, 1], wh_read[i, k, 2],
                                     wh_base[i, k, 0], wh_base[i, k, 1], wh_base[i, k, 2], kt, gt,
                                     props[a, b, P_MU] * abs(fn), a_force, a_out, dt, total)
                     wh_out[i, k, 0], wh_out[i, k, 1], wh_out[i, k, 2] = t[3], t[4], t[5]
@@ -477,8 +508,9 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
     """Advance ``nsteps`` steps of ``dt``; scheme 0 = velocity Verlet, 1 = predictor-corrector.
 
     Velocity Verlet: half kick with the forces of the previous step (contact forces kept in
-    fc, tc; external and gravity as now), drift, forces, half kick. The forces' velocity
-    terms see ``v_{n+1/2} + dt/2 a_n``, the end-of-step velocity to second order.
+    fc, tc; external and gravity as now), drift, forces, half kick. The dampers see
+    ``v_{n+1/2} + dt/2 a_n``, the end-of-step velocity to second order; the tangential
+    spring is incremented with the slip of v_{n+1/2} (the step's midpoint, as the drift).
     Predictor-corrector (SPEC section 1, Monaghan 1989): ``y_h = y_n + dt/2 F(y_n)``,
     ``y_{n+1} = y_n + dt F(y_h)`` for y in {x, v, omega} and the tangential displacement.
     The orientation q (unit quaternions, output only) turns with the step's midpoint
@@ -515,18 +547,25 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
                                                          stats_i)
             if not ok:
                 return nbr_start, nbr_idx
-            # velocities at t_{n+1} predicted with the old forces, for the velocity-dependent
-            # terms (damping, friction): v_{n+1/2} alone would lag them by dt/2 (first order)
-            # (flags[F_VPRED] == 0: v_{n+1/2} itself, as LIGGGHTS does)
+            # velocities at t_{n+1} predicted with the old forces, for the dampers (normal and
+            # tangential): v_{n+1/2} alone would lag them by dt/2 (first order). The
+            # tangential spring is still incremented with v_{n+1/2}: dt u_t(v_{n+1/2}) is the
+            # midpoint rule of the slip over the step, second order like the drift of x
+            # (dt u_t(v_{n+1}) was first order: the spin after an oblique impact that slides
+            # and sticks came out 3.9 % low at the automatic step; now 6e-4, order 2,
+            # tests/coupler/dem/test_tangential_convergence.py). Without dampers this is
+            # LIGGGHTS' arithmetic exactly. (flags[F_VPRED] == 0: v_{n+1/2} for all, as
+            # LIGGGHTS does)
             vf, wf = v, w
-            if flags[F_VPRED] != 0:
+            split = flags[F_VPRED] != 0
+            if split:
                 for i in range(n):
                     for k in range(3):
                         v0[i, k] = v[i, k] + half * f[i, k] * inv_mass[i]
                         w0[i, k] = w[i, k] + half * tq[i, k] * inv_inertia[i] if rot else w[i, k]
                 vf, wf = v0, w0
-            contact_forces(x, vf, wf, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
-                           cur_j, cur_xi, cur_j, cur_xi, tmp_j, tmp_xi, cur_w, cur_w, tmp_w,
+            contact_forces(x, vf, wf, v, w, split, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m,
+                           props, flags, cur_j, cur_xi, cur_j, cur_xi, tmp_j, tmp_xi, cur_w, cur_w, tmp_w,
                            1.0, 1.0, dt, fc, tc, stats_i, stats_f)
             cur_j, tmp_j = tmp_j, cur_j
             cur_xi, tmp_xi = tmp_xi, cur_xi
@@ -543,8 +582,8 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
             stats_i[S_STEPS] += 1
     else:
         for s in range(nsteps):
-            contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
-                           cur_j, cur_xi, cur_j, cur_xi, mid_j, mid_xi, cur_w, cur_w, mid_w,
+            contact_forces(x, v, w, v, w, False, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m,
+                           props, flags, cur_j, cur_xi, cur_j, cur_xi, mid_j, mid_xi, cur_w, cur_w, mid_w,
                            0.0, 0.5, dt, fc, tc, stats_i, stats_f)
             _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats_i)
             for i in range(n):
@@ -561,8 +600,8 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
                                                          stats_i)
             if not ok:
                 return nbr_start, nbr_idx
-            contact_forces(x, v, w, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props, flags,
-                           mid_j, mid_xi, cur_j, cur_xi, tmp_j, tmp_xi, mid_w, cur_w, tmp_w,
+            contact_forces(x, v, w, v, w, False, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m,
+                           props, flags, mid_j, mid_xi, cur_j, cur_xi, tmp_j, tmp_xi, mid_w, cur_w, tmp_w,
                            0.0, 1.0, dt, fc, tc, stats_i, stats_f)
             cur_j, tmp_j = tmp_j, cur_j
             cur_xi, tmp_xi = tmp_xi, cur_xi

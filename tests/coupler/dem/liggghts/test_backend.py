@@ -5,6 +5,7 @@
   (3D: I = 2/5 m r^2; 2D: LIGGGHTS 3.8 gives disks 1/2 m r^2);
 - impacts (undamped and damped) agree with the native backend to round-off and with the
   Hertz closed form to 0.5 % at t_c/50;
+- an oblique impact that slides and sticks agrees with the native default to round-off;
 - the pile's trajectories agree with native (LIGGGHTS variants) to 1e-12 m early on.
 """
 import math
@@ -14,6 +15,7 @@ import pytest
 
 from coupler.dem import make_backend
 from coupler.dem.impact import Impact, run_impact
+from coupler.dem.timestep import choose_step
 from coupler.scene import SceneError, build_scene, load_scene
 from helpers import scene_dict, sphere
 
@@ -63,6 +65,29 @@ def test_impact_matches_native_and_closed_form(wall, restitution):
         assert lig.t_contact == pytest.approx(th["t_contact"], rel=5e-3)
     else:
         assert lig.restitution == pytest.approx(0.5, rel=0.02)
+
+
+def test_oblique_impact_default_spring_matches_liggghts():
+    """Undamped, sliding then sticking (mu = 0.5, v_t = v_n): the native default (predicted
+    velocity for the dampers, midpoint slip for the spring) runs LIGGGHTS' spring
+    arithmetic, so the spin after the impact agrees to round-off (seen: 1e-16) at the
+    automatic step; before issue 15 the default was 3.9 % off there."""
+    r = 0.01
+    raw = scene_dict(effects=["hertz", "tangential_friction", "rotation", "walls"],
+                     materials={"m": {"E": 1e10, "nu": 0.3, "density": 2500.0, "friction": 0.5}},
+                     spheres=[sphere([0.0, 0.0, r + 1e-6], [1.0, 0.0, -1.0], radius=r, material="m")],
+                     walls=[{"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}])
+    scene = build_scene(raw)
+    dt = choose_step(scene).dt
+    out = []
+    for name in ("native", "liggghts"):
+        b = make_backend(name, scene, dt=dt)
+        b.advance(170 * dt, 170)  # 2.7 contact durations
+        st = b.state()
+        out.append((st.velocity[0, 0], st.omega[0, 1]))
+        b.close()
+    assert out[0][1] * r == pytest.approx(0.8164, rel=1.5e-3)  # converged 0.8164; seen 0.8160 (before: 0.7848)
+    np.testing.assert_allclose(out[0], out[1], rtol=1e-12)
 
 
 def test_pile_agrees_with_native_before_chaos():
