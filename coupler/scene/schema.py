@@ -175,8 +175,9 @@ class DEMSpec:
     measured) or "sphere" (2/5 m r^2).
     skin: neighbour-list skin (m); default 0.3 x the mean radius.
     force_velocity: the velocity velocity Verlet hands to damping and friction:
-    "predicted" (v_{n+1/2} + dt/2 a_n, second order; default) or "half_step" (v_{n+1/2},
-    first order, what LIGGGHTS does).
+    "predicted" (the dampers see v_{n+1/2} + dt/2 a_n, second order; the tangential spring is
+    incremented with v_{n+1/2}, the midpoint rule, second order; default) or "half_step"
+    (v_{n+1/2} for both, what LIGGGHTS does).
     tangential_model: "coulomb" (the whole tangential force, spring and damper, is limited
     to mu |F_n|; default) or "liggghts" (only the spring is limited, the damper is added while
     sticking: LIGGGHTS 3.8's model, which can exceed mu |F_n| at high slip speeds).

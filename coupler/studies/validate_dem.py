@@ -25,7 +25,8 @@ from ..scene import build_scene, load_scene
 
 NOTES = [
     "Both backends use velocity Verlet. LIGGGHTS hands damping and friction v(n+1/2); the native default "
-    "(force_velocity = \"predicted\") uses v(n+1/2) + dt/2 a(n), second order; here native runs \"half_step\".",
+    "(force_velocity = \"predicted\") hands the dampers v(n+1/2) + dt/2 a(n) and increments the tangential spring "
+    "with v(n+1/2), both second order; here native runs \"half_step\".",
     "Tangential model: LIGGGHTS 3.8 limits only the spring to mu |F_n| and adds the damper while sticking, so a "
     "fast-sliding damped contact transmits more than mu |F_n| (seen: up to 4.5 mu |F_n| at onset, 12 % more "
     "tangential impulse); the native default (tangential_model = \"coulomb\") limits the whole force. Here native "
