@@ -322,8 +322,8 @@ class FluidSolver:
         try:
             for name, (attr, off) in switches.items():
                 on = getattr(self, attr)
-                off = (not on.any()) if isinstance(on, np.ndarray) else (on is None or on is False or on == 0.0)
-                if off:
+                absent = (not on.any()) if isinstance(on, np.ndarray) else (on is None or on is False or on == 0.0)
+                if absent:
                     continue
                 setattr(self, attr, off)
                 out[name] = float(np.linalg.norm(total - self.rates(x, v, rho).acc[i]))
