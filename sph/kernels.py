@@ -730,14 +730,17 @@ def leapfrog_update(x0, v0, r0, vel, acc, drho, dt, x, v, r, planar):
 
 @jit_par
 def first_runaway(x, v, rho, n, vmax):
-    """Index of the first of n particles with a non-finite state or |v| > vmax; -1 if none."""
+    """Index of the first of n particles with a non-finite state, a density <= 0 or
+    |v| > vmax; -1 if none."""
     v2 = vmax * vmax
     first = np.full(REDUCE_CHUNKS, -1, dtype=np.int64)
     for t in numba.prange(REDUCE_CHUNKS):
         for i in range(t * n // REDUCE_CHUNKS, (t + 1) * n // REDUCE_CHUNKS):
             s = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
-            if not (s <= v2) or not math.isfinite(rho[i]) or not (math.isfinite(x[i, 0]) and math.isfinite(x[i, 1])
-                                                                and math.isfinite(x[i, 2])):
+            # a density that is not positive (or NaN) has run away too: the Tait law has no state there
+            if not (s <= v2) or not (0.0 < rho[i] < math.inf) or not (math.isfinite(x[i, 0])
+                                                                    and math.isfinite(x[i, 1])
+                                                                    and math.isfinite(x[i, 2])):
                 first[t] = i
                 break
     for t in range(REDUCE_CHUNKS):

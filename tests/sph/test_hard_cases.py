@@ -149,3 +149,15 @@ def test_absent_new_effect_never_runs(absent):
     for e in NEW:
         if e != absent:
             assert c[e] > 0, e
+
+
+def test_negative_density_is_a_runaway():
+    """A density <= 0 has no Tait state: the runaway check catches it like a non-finite one."""
+    from sph.kernels import first_runaway
+    f = FluidSolver(tank())
+    rho = f.rho.copy()
+    assert first_runaway(f.x, f.v, rho, f.n, 1e9) == -1
+    rho[7] = -1.0
+    assert first_runaway(f.x, f.v, rho, f.n, 1e9) == 7
+    rho[7] = 0.0
+    assert first_runaway(f.x, f.v, rho, f.n, 1e9) == 7

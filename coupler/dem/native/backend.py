@@ -161,8 +161,9 @@ class NativeDEM(DEMBackend):
         self.nbr_start, self.nbr_idx = K.build_neighbours(self.x, self.radius, self.skin, self.dim)
         self.x_ref[...] = self.x
         (aj, axi), (bj, bxi) = self.hist[0], self.hist[1]
-        K.contact_forces(self.x, self.v, self.w, self.radius, self.inv_mass, self.mat, self.nbr_start, self.nbr_idx,
-                         self.wall_p, self.wall_n, self.wall_m, self.props, self.flags, aj, axi, aj, axi, bj, bxi,
+        K.contact_forces(self.x, self.v, self.w, self.v, self.w, False, self.radius, self.inv_mass, self.mat,
+                         self.nbr_start, self.nbr_idx, self.wall_p, self.wall_n, self.wall_m, self.props, self.flags,
+                         aj, axi, aj, axi, bj, bxi,
                          self.whist[0], self.whist[0], self.whist[1], 0.0, 0.0, 0.0, self.fc, self.tc,
                          self.stats_i, self.stats_f)
 
