@@ -209,38 +209,37 @@ def plots(chan, tgv, dams, out: Path) -> list[Path]:
         for t, (py, pu) in zip(r["times"], r["profiles"]):
             ax.plot(series(y, t), y * 1e3, "k-", lw=0.8)
             ax.plot(pu, np.array(py) * 1e3, ".", ms=2, label=f"t = {t:g} s")
-        ax.set_xlabel("u (m/s)")
-        ax.set_ylabel("y (mm)")
         ax.set_title(f"{case}: SPH (dots) and series (lines), {r['kernel']} h = {r['h_over_s']:g} s")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    paths.append(out / "fluid_channel_profiles.png")
-    fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
+        _label(ax, "u (m/s)", "y (mm)")
+    paths.append(_save(fig, out / "fluid_channel_profiles.png"))
     fig, ax = plt.subplots(figsize=(6, 4))
     for r in tgv:
         ax.semilogy(r["t"], r["ke"], label=f"{r['n']}^2, shifting {r['shifting']}: {100 * r['rate_error']:+.0f} %")
     t = np.array(tgv[0]["t"])
     ax.semilogy(t, np.exp(-tgv[0]["exact_rate"] * t), "k--", label="exp(-16 pi^2 nu t)")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("KE / KE(0)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    paths.append(out / "fluid_taylor_green.png")
-    fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
+    _label(ax, "t (s)", "KE / KE(0)")
+    paths.append(_save(fig, out / "fluid_taylor_green.png"))
     fig, ax = plt.subplots(figsize=(7, 4))
     for r in dams:
         if r["repulsion"]:
             ax.plot(r["probe_t"], r["probe_p"], lw=0.8, label=f"{r['option']} (RMS {r['probe_rms_Pa']:.0f} Pa)")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("p at the left-wall probe (Pa)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    paths.append(out / "fluid_dam_break_probe.png")
-    fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
+    _label(ax, "t (s)", "p at the left-wall probe (Pa)")
+    paths.append(_save(fig, out / "fluid_dam_break_probe.png"))
     return paths
+
+
+def _label(ax, xlabel: str, ylabel: str) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)
+
+
+def _save(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def main(out: Path, quick: bool = False, log=print) -> int:
