@@ -95,9 +95,14 @@ def cmd_run(args) -> int:
     with (lock if lock is not None else contextlib.nullcontext()):
         if supervise:
             log_path, deck_path = liggghts_paths(scene, out)
-            return run_supervised([sys.executable, "-m", "coupler.cli", *sys.argv[1:]] if args.argv is None
-                                  else [sys.executable, "-m", "coupler.cli", *args.argv], log_path, deck_path,
-                                  env=held_env(directory))
+            # the child runs this interpreter on this very package: -P keeps the current
+            # directory off its path (a ./coupler there would be imported instead) and the
+            # package's own root leads PYTHONPATH
+            child = [sys.executable, "-P", "-m", "coupler.cli"]
+            root = str(Path(__file__).resolve().parents[1])
+            path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
+            return run_supervised([*child, *sys.argv[1:]] if args.argv is None else [*child, *args.argv], log_path,
+                                  deck_path, env={**held_env(directory), "PYTHONPATH": path})
         if mpi_rank() == 0:
             print(est.describe())
         progress = False if args.no_progress else None
@@ -203,9 +208,20 @@ def _positive_int(text: str) -> int:
     return value
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: the versions (imported only when asked: Numba takes half a second)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .provenance import version_text
+        print(version_text())
+        parser.exit(0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .dem import available_backends
     parser = argparse.ArgumentParser(prog="coupler", description="Coupled SPH-DEM simulator")
+    parser.add_argument("--version", action=_VersionAction, nargs=0,
+                        help="print the code's and its libraries' versions and exit")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("run", help="validate and run a scene")

@@ -511,6 +511,8 @@ def _writer(scene: Scene, out_dir, attrs: dict, resume, done: int, spheres=None,
     if free_bytes(path.parent) < _GuardedWriter.MARGIN:
         raise NoSpaceError(f"no space left on device for the output {path}: "
                            f"{free_bytes(path.parent) / 1e6:.3g} MB are free on {path.parent}")
+    from .provenance import versions
+    attrs = {**attrs, **versions()}  # what produced the file
     try:
         writer = RunWriter(path, attrs, _toml_text(scene.raw), spheres=spheres, fluid_mass=fluid_mass)
     except (OSError, RuntimeError) as exc:

@@ -1,4 +1,4 @@
-"""The LIGGGHTS input deck of a scene, rendered from the templates in ``liggghts_inputs/``.
+"""The LIGGGHTS input deck of a scene, rendered from the templates in ``templates/`` beside this module.
 
 Every value is checked here, in Python, before it becomes a command (LIGGGHTS ends the
 process on its own errors): :func:`problems` lists what the scene asks that LIGGGHTS cannot
@@ -37,13 +37,13 @@ from ..native.kernels import P_C, P_DAMP, P_MU
 from ..properties import law_code, pair_table, scene_masses
 from ..restitution import LAW_HERTZ, LAW_LINEAR
 
-TEMPLATES = Path(__file__).resolve().parents[3] / "liggghts_inputs"
+TEMPLATES = Path(__file__).resolve().parent / "templates"  # package data (pyproject.toml)
 RIGID_E = 1.0e30
 SQRT_5_6 = math.sqrt(5.0 / 6.0)
 
 
 def template(name: str) -> Template:
-    """A template of ``liggghts_inputs/``."""
+    """A template of ``templates/`` (shipped in the package)."""
     return Template((TEMPLATES / name).read_text())
 
 
