@@ -40,8 +40,15 @@ def extend_box(x, n, lo, hi):
 
 @jit
 def grid_of_box(lo, hi, cell, dim, max_cells):
-    """The grid of :func:`cell_grid` over the box [lo, hi]: (lo, nc, size, total)."""
+    """The grid of :func:`cell_grid` over the box [lo, hi]: (lo, nc, size, total).
+    FloatingPointError for a box or cell that is not finite (a NaN position would otherwise
+    grow the cell size for ever)."""
     ndim = 3 if dim == 3 else 2
+    for k in range(ndim):
+        if not (math.isfinite(lo[k]) and math.isfinite(hi[k])):
+            raise FloatingPointError("a position is not finite: the cell grid has no extent")
+    if not (math.isfinite(cell) and cell > 0.0):
+        raise FloatingPointError("the cell size is not a positive finite number")
     size = cell
     while True:
         total_f = 1.0

@@ -136,6 +136,9 @@ def fluid_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
         if len(bad):
             problems.append((f"walls[{k}]" if k < len(spec.walls) else "domain.walls",
                              f"{len(bad)} fluid particles start on the far side of wall {k}"))
+    if scene.plan.has("wall_ghosts") and scene.walls.count > 16:
+        problems.append(("walls", f"{scene.walls.count} walls: wall_ghosts mirrors a particle across at most 16 "
+                                  "walls (sph/kernels.py), more would be ignored silently"))
     problems += periodic_consistent(scene, spec)
     return problems
 

@@ -161,3 +161,14 @@ def test_negative_density_is_a_runaway():
     assert first_runaway(f.x, f.v, rho, f.n, 1e9) == 7
     rho[7] = 0.0
     assert first_runaway(f.x, f.v, rho, f.n, 1e9) == 7
+
+
+def test_cell_grid_of_a_non_finite_box_is_an_error_not_a_hang():
+    """A NaN or infinite position (e.g. in a predictor state) used to grow the cell size for
+    ever; it is now a FloatingPointError at once."""
+    from sph.cells import grid_of_box
+    lo, nc, size, total = grid_of_box(np.zeros(3), np.ones(3), 0.1, 3, 1e6)
+    assert list(nc) == [11, 11, 11]
+    for bad in (np.inf, np.nan):
+        with pytest.raises(FloatingPointError):
+            grid_of_box(np.zeros(3), np.array([1.0, bad, 1.0]), 0.1, 2, 1e6)

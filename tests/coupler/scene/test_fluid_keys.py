@@ -41,3 +41,9 @@ def test_channel_builds_params_the_solver_takes():
 def test_refused_with_the_key(overrides, key, words):
     found = problems(CHANNEL, overrides)
     assert any(path == key and words in reason for path, reason in found), found
+
+
+def test_more_walls_than_the_ghosts_can_mirror_are_refused():
+    walls = "walls=[" + ", ".join("{point = [0.0, 0.0], normal = [0.0, 1.0]}" for _ in range(17)) + "]"
+    found = problems("hydrostatic_tank", [walls])
+    assert any(path == "walls" and "at most 16" in reason for path, reason in found), found
