@@ -64,7 +64,13 @@ def test_dam_break_on_two_ranks_matches_one(tmp_path):
         assert front_a > 1.3 * np.percentile(xa[0, :, 0], 99.5)  # the surge moved
         # summation order differs and the surge amplifies it: measured 0.58 mm (0.4 %) after 0.12 s
         assert abs(front_a - front_b) < 0.01 * front_a
-        np.testing.assert_allclose(a["fluid/kinetic_energy"][:], b["fluid/kinetic_energy"][:], rtol=0.02)
+        # the kinetic energy: equal to 1e-6 while the column collapses; by 0.12 s the surge
+        # has amplified the summation-order differences, and 2-rank runs are not repeatable
+        # (the boxes are re-cut from measured compute times): five repeats gave 1.559-1.646 J/m
+        # against 1.561 on one rank (deterministic), so the last frame is held to 8 %
+        ke_a, ke_b = a["fluid/kinetic_energy"][:], b["fluid/kinetic_energy"][:]
+        np.testing.assert_allclose(ke_b[:-1], ke_a[:-1], rtol=1e-6)
+        np.testing.assert_allclose(ke_b[-1], ke_a[-1], rtol=0.08)
 
 
 @pytest.mark.skipif(not have_mpi(), reason="mpirun or mpi4py is not installed")
