@@ -41,8 +41,9 @@ class Evaluation(NamedTuple):
     """The particles one force evaluation saw: x, v (n_all, 3), rho, p (Tait pressure), m
     (n_all,); the first ``n_own`` are this process's own (the only ones whose rates count),
     the rest another rank's halo; ``cells``: the evaluation's :class:`CellSort`.
-    ``hydrostatic``: p is ``p - p_h`` (:func:`sph.kernels.hydrostatic_split`), the
-    hydrostatic pressure of the water at rest taken out (its gradient is a body force)."""
+    ``hydrostatic``: p is ``p - p_h`` (:func:`sph.surface.hydrostatic_split`), the
+    hydrostatic pressure under the current free surface taken out (its gradient is a body
+    force)."""
 
     x: np.ndarray
     v: np.ndarray
@@ -53,6 +54,9 @@ class Evaluation(NamedTuple):
     n_all: int
     cells: CellSort
     hydrostatic: bool = False
+    #: with ``hydrostatic``: the free surface p_h was measured from (:class:`sph.surface.
+    #: SurfaceColumns`; ``at(points)`` gives its height and slope there)
+    surface: object = None
 
 
 class ForceHook(Protocol):

@@ -448,48 +448,6 @@ def external_forces(x, m, n, wall_p, wall_n, d0, k_force, repulsion, g, acc, chu
 
 
 @jit_par
-def hydrostatic_split(x, rho, n, prs, grav, surface, rho0):
-    """``sph.pressure_reference = "hydrostatic"`` (SPHParams.pressure_hydrostatic).
-
-    **[choice]** (issue 13). The pair terms' ``p_a/rho_a^2 + p_b/rho_b^2`` act on
-    ``p' = p - p_h``, ``p_h(x) = rho0 g . (x - x_s)`` the hydrostatic pressure of the water at
-    rest (x_s a point of its free surface), and the exact gradient of p_h is a body force:
-    ``du_a/dt += -grad p_h / rho_a = -(rho0 / rho_a) g``. In the interior that is the same
-    momentum equation (``grad p = grad p' + grad p_h``), but the symmetric pair form then
-    repels neighbours with p' instead of p: with p (the paper's form) the water under a depth
-    H pushes every pair apart with ``rho g H``, and the particles, at rest, freeze into a
-    hexagonal lattice whose rigidity grows with depth (measured: a granite disk settling in
-    0.9 m of water stops in mid-water, the water around it 100-250 Pa off hydrostatic, the
-    water below it crystalline; with p' it falls at a steady 0.745 m/s to the floor,
-    docs/settling_diagnosis.md). Valid where the free surface stays near its rest level
-    (tanks, settling, beds): at a surface displaced by eta the truncated kernel sees p' =
-    rho g eta; a dam break or a splash must keep "absolute".
-
-    Here: ``prs`` (cell order, the first ``n`` entries, ghosts included, positions ``x``,
-    densities ``rho`` in the same order) less p_h / rho^2 (call it after the gather); the
-    body force is :func:`hydrostatic_support`."""
-    for q in numba.prange(n):
-        ph = rho0 * (grav[0] * (x[q, 0] - surface[0]) + grav[1] * (x[q, 1] - surface[1])
-                     + grav[2] * (x[q, 2] - surface[2]))
-        prs[q] -= ph / (rho[q] * rho[q])
-
-
-@jit_par
-def hydrostatic_support(x, rho, p, n, n_own, grav, surface, rho0, acc, p_dyn):
-    """The body force ``-(rho0 / rho_a) g`` of :func:`hydrostatic_split` on the own particles
-    (index < n_own) and ``p_dyn = p - p_h`` of all n (own and halo) particles."""
-    for i in numba.prange(n):
-        ph = rho0 * (grav[0] * (x[i, 0] - surface[0]) + grav[1] * (x[i, 1] - surface[1])
-                     + grav[2] * (x[i, 2] - surface[2]))
-        p_dyn[i] = p[i] - ph
-        if i < n_own:
-            f = rho0 / rho[i]
-            acc[i, 0] -= f * grav[0]
-            acc[i, 1] -= f * grav[1]
-            acc[i, 2] -= f * grav[2]
-
-
-@jit_par
 def pressures(rho, n, rho0, B, out):
     """Tait pressure of the first n particles into out (the one place an evaluation
     computes it: the wall ghosts, the gather and the coupling read it)."""

@@ -120,6 +120,8 @@ class DistributedFluid(FluidSolver):
                              "process (threads: NUMBA_NUM_THREADS)")
         super().__init__(params, state)
         self.comm = comm
+        if self.surface is not None:  # the free surface's column tops: the maximum over the ranks
+            self.reduce_max = self._reduce_max
         self.rank, self.size = comm.Get_rank(), comm.Get_size()
         self.ids = np.arange(self.n, dtype=np.int64)
         self.n_global = self.n
@@ -205,6 +207,11 @@ class DistributedFluid(FluidSolver):
                 at += len(g[k])
         self.comm_seconds["halo"] += time.perf_counter() - t0
         return xa, va, ra, ma, total
+
+    def _reduce_max(self, values: np.ndarray) -> None:
+        """The element-wise maximum over the ranks of ``values`` (float64), in place."""
+        from mpi4py import MPI
+        self.comm.Allreduce(MPI.IN_PLACE, values, op=MPI.MAX)
 
     def p6_step(self, a_max: float) -> float:
         """(P6) with the largest speed and acceleration over all ranks: one step for all."""

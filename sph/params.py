@@ -33,7 +33,7 @@ class SPHParams:
     ``wall_velocities`` (W, 3) (m/s; no-slip walls shear the fluid with them);
     ``periodic`` (3,) bool: periodic axes of the box ``box_lo``, ``box_hi`` (m, (3,));
     ``particle_shifting`` (:mod:`sph.shifting`), which needs the initial ``spacing`` (m);
-    ``pressure_hydrostatic`` (:func:`sph.kernels.hydrostatic_split`)."""
+    ``pressure_hydrostatic`` (:func:`sph.surface.hydrostatic_split`)."""
 
     dim: int
     h: float
@@ -62,8 +62,12 @@ class SPHParams:
     surface: np.ndarray = field(default_factory=lambda: np.zeros(3))
     kernel: str = "gaussian"
     #: the pair terms on p - p_h, the hydrostatic pressure about ``surface`` taken out and its
-    #: exact gradient applied as a body force (see sph.kernels.hydrostatic_split)
+    #: exact gradient applied as a body force (see sph.surface.hydrostatic_split)
     pressure_hydrostatic: bool = False
+    #: where p_h is measured from (sph.surface): "columns", the current free surface above
+    #: each point; "rest", the rest level through ``surface`` (the first form, which pushes a
+    #: displaced surface further out: kept to compare with)
+    hydrostatic_surface: str = "columns"
     wall_velocities: np.ndarray | None = None
     periodic: tuple[bool, bool, bool] = (False, False, False)
     box_lo: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -72,6 +76,9 @@ class SPHParams:
     spacing: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.hydrostatic_surface not in ("columns", "rest"):
+            raise ValueError(f"SPHParams.hydrostatic_surface must be 'columns' or 'rest', got "
+                             f"{self.hydrostatic_surface!r}")
         if self.dim not in (2, 3):
             raise ValueError(f"SPHParams.dim must be 2 or 3, got {self.dim}")
         for name in ("h", "rho0", "c_s", "B", "beta_s"):

@@ -31,6 +31,7 @@ from .hooks import CellSort, Evaluation, ForceHook
 from .kernel import TABLE_SCALE, VALUE_TABLES, gradient_table, kernel_constants
 from .pair_terms import av_factors, diffusion_factor, viscous_factor
 from .params import FluidState, SPHParams
+from .surface import SurfaceColumns, hydrostatic_split, hydrostatic_support
 from .timestep import p6_step
 
 
@@ -94,8 +95,16 @@ class FluidSolver:
                               else np.zeros(3))
         self.wall_u = params.wall_velocities
         self.use_shifting = params.particle_shifting
-        #: sph.kernels.hydrostatic_split (pressure_reference = "hydrostatic"; needs gravity)
+        #: sph.surface.hydrostatic_split (pressure_reference = "hydrostatic"; needs gravity)
         self.split = bool(params.pressure_hydrostatic and np.any(params.gravity != 0.0))
+        #: the free surface p_h is measured from (sph.surface); under MPI ``reduce_max`` takes
+        #: its column tops' maximum over the ranks
+        self.surface = None
+        if self.split:
+            self.surface = (SurfaceColumns(self.dim, params.gravity, self.domain, self.h, params.spacing,
+                                           params.periodic) if params.hydrostatic_surface == "columns"
+                            else SurfaceColumns.level(self.dim, params.gravity, params.surface))
+        self.reduce_max = None
         self._p_dyn = np.empty(0)
         self.w_ref = S.reference_value(params.kernel, params.spacing / self.h) if self.use_shifting else 1.0
         self.value_table = VALUE_TABLES[params.kernel]
@@ -105,6 +114,7 @@ class FluidSolver:
         self.use_ghosts = params.wall_ghosts
         self.use_repulsion = params.wall_repulsion
         self.gravity = params.gravity.copy()
+        self.g_norm = float(np.linalg.norm(self.gravity))
         self.wall_p = params.wall_points
         self.wall_n = params.wall_normals
         self.wall_k, self.wall_d0 = params.wall_k, params.wall_d0
@@ -212,7 +222,9 @@ class FluidSolver:
         K.gather_sorted(order, n_all, x, v, rho, self.p, m, self.gx, self.gv, self.grho, self.gp, self.gm,
                         self.sx, self.sv, self.srho, self.spr, self.smr, self.sm)
         if self.split:  # sph.pressure_reference = "hydrostatic": the pair terms on p - p_h
-            K.hydrostatic_split(self.sx, self.srho, total, self.spr, self.gravity, self.params.surface, self.rho0)
+            sf = self.surface
+            sf.update(x, n, self.reduce_max)
+            hydrostatic_split(self.sx, self.srho, total, self.spr, sf.up, self.g_norm, self.rho0, sf.params, sf.tops)
         bounds = K.chunk_bounds(start, total, threads)
         width = 5 if self.use_diffusion else 4  # density diffusion sums in a fifth slot
         if (self._buf is None or self._buf.shape[0] != threads or self._buf.shape[1] < total
@@ -236,10 +248,12 @@ class FluidSolver:
         if self.split:  # ... and grad p_h as a body force; the hook sees p - p_h
             if self._p_dyn.shape[0] < n_all:
                 self._p_dyn = np.empty(n_all)
-            K.hydrostatic_support(x, rho, self.p, n_all, n, self.gravity, self.params.surface, self.rho0, acc,
-                                  self._p_dyn)
+            sf = self.surface
+            hydrostatic_support(x, rho, self.p, n_all, n, sf.up, self.g_norm, self.rho0, sf.params, sf.tops, acc,
+                                self._p_dyn)
             p_hook = self._p_dyn[:n_all]
-        ev = (Evaluation(x, v, rho, p_hook, m, n, n_all, CellSort(order, start, nc, lo, size), self.split)
+        ev = (Evaluation(x, v, rho, p_hook, m, n, n_all, CellSort(order, start, nc, lo, size), self.split,
+                         self.surface)
               if self.hook is not None else None)
         if shift_sums:  # particle shifting's gradients over this evaluation's neighbours
             if self._grads is None or self._grads[1].shape[0] != n:

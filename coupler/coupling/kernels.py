@@ -55,7 +55,7 @@ GHOSTS_NONE, GHOSTS_A, GHOSTS_B = 0, 1, 2
 # P_INVB = 1/B
 # P_NU4, P_DD: sph.pair_terms.viscous_factor, diffusion_factor (0: off); P_GX.. the gravity of the
 # density diffusion's hydrostatic correction, P_SX.. a point of the free surface at rest
-# P_RHOREF: rho0 when the fluid's pressure is p - p_h (sph.kernels.hydrostatic_split), else 0
+# P_RHOREF: rho0 when the fluid's pressure is p - p_h (sph.surface.hydrostatic_split), else 0
 # P_WK, P_WD0: the plane walls' repulsion law (sph.wall_repulsion_force, _distance), which the
 # solid_boundary applies at the sphere surface as its safety net
 (P_H, P_CG, P_AVA, P_AVB, P_EPS, P_MUS, P_ISLOPE, P_RHO0, P_INVB, P_TSCALE, P_NU4, P_DD, P_GX, P_GY, P_GZ, P_SX, P_SY,
@@ -428,7 +428,7 @@ def boundary_state(x, v, rho, p, n_all, order, start, nc, lo, size, centre, v_s,
     - pressure: Adami et al.'s extrapolation ``p_b = (sum_f p_f W + (g - a_b) . sum_f rho_f
       (x_b - x_f) W) / sum_f W``, a_b the rigid-body acceleration there (``a_s`` plus the
       centripetal ``w x (w x r)``); with the fluid's pressure taken as p - p_h (``par[P_RHOREF]``
-      = rho0, :func:`sph.kernels.hydrostatic_split`) the gravity term is ``(rho_f - rho0) g``,
+      = rho0, :func:`sph.surface.hydrostatic_split`) the gravity term is ``(rho_f - rho0) g``,
       the rest of the hydrostatic difference being p_h's own (the sphere then gets p_h's force,
       Archimedes, from :meth:`coupler.coupling.solid.SolidLoad.__call__`);
     - density: the inverse Tait law of p_b;

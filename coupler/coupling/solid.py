@@ -24,23 +24,30 @@ from .boundary import sphere_lattices
 
 
 def rest_buoyancy(centre: np.ndarray, radius: np.ndarray, gravity: np.ndarray, surface: np.ndarray, rho0: float,
-                  dim: int) -> np.ndarray:
-    """The force (N; N/m in 2D), (S, 3), of the water at rest's hydrostatic pressure p_h on
-    each sphere: ``-rho0 g V_sub``, V_sub the part of the sphere below the rest level through
-    ``surface`` (a circular segment in 2D, a spherical cap in 3D)."""
+                  dim: int, slope: np.ndarray | None = None) -> np.ndarray:
+    """The force (N; N/m in 2D), (S, 3), of the hydrostatic pressure p_h under the free
+    surface on each sphere: ``-rho0 V_sub (g + |g| grad z_s)``, V_sub the part of the sphere
+    below the surface through ``surface`` (a point (3,), or one per sphere (S, 3): the
+    surface above its centre; a circular segment in 2D, a spherical cap in 3D) and
+    ``slope`` (S, 3) the surface's horizontal gradient there (None: level). **[choice]**
+    The surface is taken as a plane across the sphere (the columns of :mod:`sph.surface`
+    are 2h wide, about a grain's size)."""
     g = float(np.linalg.norm(gravity))
     out = np.zeros((len(radius), 3))
     if g == 0.0:
         return out
     down = gravity / g
     r = np.asarray(radius, dtype=float)
-    depth = (centre - surface) @ down  # centre below the rest level: > 0
+    depth = (centre - surface) @ down  # centre below the surface: > 0
     t = np.clip(depth + r, 0.0, 2.0 * r)  # submerged height of the sphere
     if dim == 2:  # the circular segment of height t
         vol = r * r * np.arccos(np.clip((r - t) / r, -1.0, 1.0)) - (r - t) * np.sqrt(np.maximum(t * (2 * r - t), 0))
     else:
         vol = np.pi * t * t * (3.0 * r - t) / 3.0
-    return -rho0 * g * vol[:, None] * down[None, :]
+    out = -rho0 * g * vol[:, None] * down[None, :]
+    if slope is not None:
+        out -= rho0 * g * vol[:, None] * slope
+    return out
 
 
 class SolidLoad:
@@ -89,6 +96,8 @@ class SolidLoad:
         # the safety net of the solid_boundary (kernels.sphere_pass): with the pressure reference "hydrostatic" only
         par[K.P_WK], par[K.P_WD0] = (fl.wall_k, 0.5 * fl.wall_d0) if self.split else (0.0, 0.0)
         self.surface = np.asarray(fl.surface, dtype=float).copy()
+        #: the free surface of the last evaluation (sph.surface.SurfaceColumns; None before one)
+        self.free_surface = None
         self.par = par
         flags = np.zeros(K.N_FLAGS, dtype=np.int64)
         flags[K.G_MLJ] = plan.has("mlj")
@@ -176,13 +185,24 @@ class SolidLoad:
                             self.cbuf)
             K.reduce_chunks(self.fbuf, self.ibuf_none, self.cbuf, nchunk, self.force, self.torque, self.inside,
                             self.counts, True)
+        if ev.surface is not None:
+            self.free_surface = ev.surface
         self.calls += 1
 
     def add_rest_buoyancy(self) -> None:
         """With the fluid's pressure split (``self.split``) add p_h's force on each sphere
-        (:func:`rest_buoyancy`) to ``force``: once, after the per-process loads are summed."""
-        if self.split:
+        (:func:`rest_buoyancy`) to ``force``: once, after the per-process loads are summed;
+        the surface is the last evaluation's (:mod:`sph.surface`; before any, the rest level
+        through ``surface``)."""
+        if not self.split:
+            return
+        if self.free_surface is None:
             self.force += rest_buoyancy(self.centre, self.radius, self.gravity, self.surface, self.rho0, self.dim)
+            return
+        level, slope = self.free_surface.at(self.centre)
+        up = self.free_surface.up
+        points = self.centre + (level - self.centre @ up)[:, None] * up[None, :]
+        self.force += rest_buoyancy(self.centre, self.radius, self.gravity, points, self.rho0, self.dim, slope)
 
     def shift_sums(self, ev: Evaluation, gc: np.ndarray, divr: np.ndarray, gu: np.ndarray, w_ref: float) -> None:
         """Add the boundary particles' terms to particle shifting's sums (:mod:`sph.hooks`)."""

@@ -146,7 +146,7 @@ def fluid_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
 
 def level_water(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
     """``sph.pressure_reference = "hydrostatic"`` subtracts the pressure of water at rest
-    under one level surface (sph.kernels.hydrostatic_split): refuse it for a scene whose
+    under one level surface (sph.surface.hydrostatic_split): refuse it for a scene whose
     water starts out of that rest (a column that will collapse, blocks at different heights,
     a starting velocity), where the truncated kernel at the moving surface would see
     ``rho g eta`` and particles that leave the water would float."""

@@ -266,9 +266,10 @@ class SPHSpec:
         "Smoothing kernel: the paper's Gaussian (shifted by exp(-4), renormalised) or Wendland C2.", "gaussian")
     pressure_reference: Literal["absolute", "hydrostatic"] = _key(
         "\"absolute\" (the paper's): the pair terms act on p; \"hydrostatic\": on p minus the hydrostatic pressure "
-        "of the water at rest, whose exact gradient is a body force, so that the water does not stiffen with depth "
-        "and a grain settles through it (docs/settling_diagnosis.md); for water that stays near its rest level "
-        "(tanks, settling, beds), not dam breaks or splashes.", "absolute")
+        "under the current free surface (found per column of the domain, sph/surface.py), whose exact gradient is a "
+        "body force, so that the water does not stiffen with depth and a grain settles through it "
+        "(docs/settling_diagnosis.md); for water that starts level and at rest (tanks, settling, beds, waves), not "
+        "dam breaks, overhangs or splashes.", "absolute")
 
 
 @dataclass(config=_CONFIG)

@@ -1,10 +1,11 @@
 """Grains settling into a bed (issue 14, the ``sedimentation`` scene): the bed's history and
 profile, as numbers and a figure.
 
-``python -m coupler.studies.sedimentation [--full] [--out DIR]`` runs the shipped scene on
-the native DEM, by default in the test's small version (30 grains in a 0.12 m wide tank:
-tests/coupler/coupling/test_sedimentation.py; minutes), with ``--full`` as shipped (1000
-grains, ~70k fluid particles: about 3 hours on one thread). Every 0.05 s it records the grains' mean
+``python -m coupler.studies.sedimentation [--full | --3d] [--out DIR]`` runs the shipped
+scene on the native DEM, by default in the test's small version (30 grains in a 0.12 m wide
+tank: tests/coupler/coupling/test_sedimentation.py; minutes), with ``--full`` as shipped
+(1000 grains, ~70k fluid particles: about 3 hours on one thread), with ``--3d`` the coarse
+3D scene ``sedimentation_3d`` (30 spheres; ``sedimentation_3d.json``/``.png``). Every 0.05 s it records the grains' mean
 and largest speed, the mean height of their centres, the fluid's vertical force on all of
 them over their Archimedes ``rho_f g sum V`` and the fluid particles inside any grain. It
 writes ``sedimentation.json`` and ``sedimentation.png`` (the bed at three times, grains as
@@ -25,20 +26,25 @@ SMALL = ["domain.hi=[0.12, 0.17]", "packs.0.count=30", "packs.0.lo=[0.0, 0.04]",
          "fluid.0.hi=[0.12, 0.14]", "numerics.t_end=1.8"]
 
 
-def run(overrides: list[str], every: float = 0.05, snapshots: int = 3) -> dict:
-    """The history of the scene with ``overrides`` (module doc), with ``snapshots`` frames of
-    grains and fluid at equally spaced times for the figure."""
+def run(overrides: list[str], every: float = 0.05, snapshots: int = 3, scene_name: str = "sedimentation") -> dict:
+    """The history of the scene ``scene_name`` with ``overrides`` (module doc), with
+    ``snapshots`` frames of grains and fluid at equally spaced times for the figure (in 3D
+    the fluid of the slab one spacing either side of the tank's mid-plane y, grains
+    projected onto x-z)."""
     from ..coupling.stepper import CoupledStepper
     from ..dem import make_backend
     from ..dem.timestep import choose_step
     from ..scene import load_scene
-    scene = load_scene("sedimentation", ["output.enabled=false", *overrides])
+    scene = load_scene(scene_name, ["output.enabled=false", *overrides])
     stepper = CoupledStepper(scene, make_backend("native", scene), choose_step(scene).dt)
     r = np.asarray(scene.spheres.radius, dtype=float)
     dim = scene.dimension
     volume = math.pi * r ** 2 if dim == 2 else 4.0 / 3.0 * math.pi * r ** 3
     archimedes = scene.fluid.rho0 * float(np.linalg.norm(scene.gravity)) * float(volume.sum())
     t_end = scene.numerics.t_end
+    up = dim - 1  # gravity along -y in 2D, -z in 3D
+    plane = [0, up]
+    mid = 0.5 * float(scene.lo[1] + scene.hi[1])
     shots = set(np.round(np.linspace(0.0, t_end, snapshots) / every).astype(int).tolist())
     hist = {"t": [], "v_mean": [], "v_max": [], "y_mean": [], "fluid_force_over_archimedes": [], "inside": []}
     frames = []
@@ -47,25 +53,27 @@ def run(overrides: list[str], every: float = 0.05, snapshots: int = 3) -> dict:
         st = stepper.backend.state()
         if k in shots:
             fl = stepper.fluid
-            frames.append({"t": stepper.time, "grains": np.c_[st.position[:, :2], r].tolist(),
-                           "fluid": np.c_[fl.x[:fl.n, :2], fl.pressure()[:fl.n]].tolist()})
+            xs = fl.x[:fl.n]
+            slab = np.ones(fl.n, dtype=bool) if dim == 2 else np.abs(xs[:, 1] - mid) < scene.fluid.spacing
+            frames.append({"t": stepper.time, "grains": np.c_[st.position[:, plane], r].tolist(),
+                           "fluid": np.c_[xs[slab][:, plane], fl.pressure()[:fl.n][slab]].tolist()})
         if k > 0:
             speed = np.linalg.norm(st.velocity, axis=1)
             hist["t"].append(stepper.time)
             hist["v_mean"].append(float(speed.mean()))
             hist["v_max"].append(float(speed.max()))
-            hist["y_mean"].append(float(st.position[:, 1].mean()))
-            hist["fluid_force_over_archimedes"].append(float(stepper.solid.force[:, 1].sum()) / archimedes)
+            hist["y_mean"].append(float(st.position[:, up].mean()))
+            hist["fluid_force_over_archimedes"].append(float(stepper.solid.force[:, up].sum()) / archimedes)
             hist["inside"].append(int(stepper.inside_counts().sum()))
         if stepper.time >= t_end - 1e-9:
             break
         stepper.advance_to(min(t_end, stepper.time + every))
         k += 1
-    width = float(scene.hi[0] - scene.lo[0])
+    base = float(np.prod(np.asarray(scene.hi[:up]) - np.asarray(scene.lo[:up])))  # the floor's width (area)
     y_mean = hist["y_mean"][-1]
-    return {"overrides": overrides, "grains": int(len(r)), "fluid_particles": int(stepper.fluid.n),
+    return {"scene": scene_name, "overrides": overrides, "grains": int(len(r)), "fluid_particles": int(stepper.fluid.n),
             "archimedes_N_per_m": archimedes, "history": hist, "frames": frames,
-            "bed_solid_fraction": float(volume.sum()) / (width * 2.0 * y_mean) if dim == 2 else None}
+            "bed_solid_fraction": float(volume.sum()) / (base * 2.0 * y_mean)}
 
 
 def plot(result: dict, path: Path) -> None:
@@ -85,7 +93,7 @@ def plot(result: dict, path: Path) -> None:
         ax.set_aspect("equal")
         ax.set_title(f"t = {fr['t']:.2f} s")
         ax.set_xlabel("x (m)")
-    axes[0].set_ylabel("y (m)")
+    axes[0].set_ylabel("height (m)")
     h = result["history"]
     ax = axes[-1]
     ax.plot(h["t"], h["v_mean"], label="mean grain speed (m/s)")
@@ -95,7 +103,7 @@ def plot(result: dict, path: Path) -> None:
             label="fluid force / Archimedes / 10", lw=0.8)
     ax.set_xlabel("t (s)")
     ax.legend(fontsize=7)
-    fig.suptitle(f"sedimentation: {result['grains']} grains, {result['fluid_particles']} fluid particles "
+    fig.suptitle(f"{result.get('scene', 'sedimentation')}: {result['grains']} grains, {result['fluid_particles']} fluid particles "
                  "(fluid coloured by pressure)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -104,19 +112,22 @@ def plot(result: dict, path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--full", action="store_true", help="the scene as shipped (about 3 h on one thread), not the small version")
+    ap.add_argument("--3d", dest="three_d", action="store_true",
+                    help="the coarse 3D scene sedimentation_3d (30 spheres, ~17k particles) instead")
     ap.add_argument("--out", default="docs/figures")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    result = run([] if args.full else SMALL)
-    plot(result, out / "sedimentation.png")
+    name = "sedimentation_3d" if args.three_d else "sedimentation"
+    result = run([] if (args.full or args.three_d) else SMALL, scene_name=name)
+    plot(result, out / f"{name}.png")
     h = result["history"]
     rest = np.asarray(h["t"]) > h["t"][-1] - 0.2
     summary = {k: v for k, v in result.items() if k not in ("frames",)}
     summary["rest"] = {"v_mean_max": float(np.max(np.asarray(h["v_mean"])[rest])),
                        "v_max_max": float(np.max(np.asarray(h["v_max"])[rest])),
                        "fluid_force_over_archimedes_mean": float(np.mean(np.asarray(h["fluid_force_over_archimedes"])[rest]))}
-    (out / "sedimentation.json").write_text(json.dumps(summary, indent=1))
+    (out / f"{name}.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps(summary["rest"]), f"bed solid fraction {summary['bed_solid_fraction']}",
           f"largest inside count {max(h['inside'])}")
     return 0
