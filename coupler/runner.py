@@ -707,6 +707,15 @@ def run_coupled(scene: Scene, out_dir, backend_name, progress, log, comm, resume
     the fluid is decomposed over the ranks (:mod:`sph.parallel`), LIGGGHTS decomposes the
     spheres (the native DEM steps them on every rank alike), and rank 0 writes."""
     from .coupling.stepper import CoupledStepper
+    if mpi_world_size() > 1 and any(scene.fluid.periodic):
+        # **[choice]** periodic fluid under MPI is decomposed for fluid-only scenes; with
+        # spheres (even fixed ones, allowed in one process: coupler.scene.checks) the
+        # coupling's halo reach and the spheres' own periodic images are not decomposed yet
+        from .scene import SceneError
+        raise SceneError([("domain.periodic", f"periodic fluid with spheres runs in one process only (this is "
+                                              f"mpirun with {mpi_world_size()} ranks): run it without mpirun "
+                                              "(threads: NUMBA_NUM_THREADS), or remove domain.periodic")],
+                         source=scene.source)
     name, choice, backend, rank, log = _start_backend(scene, out_dir, backend_name, log, comm)
     fluid = _fluid_solver(scene)
     if getattr(fluid, "rank", 0) != 0:  # the native DEM runs on every rank alike; rank 0 writes

@@ -83,6 +83,9 @@ class FluidSolver:
         self.nu = params.nu if params.laminar_viscosity else 0.0
         self.use_diffusion = params.density_diffusion
         self.periodic = np.array(params.periodic, dtype=np.bool_)
+        #: whether rates() copies the particles across the periodic faces itself (the
+        #: distributed solver, sph.parallel, gets these images with its halo instead)
+        self.own_images = bool(self.periodic.any())
         self.box_lo, self.box_hi = params.box_lo, params.box_hi
         #: the box the cell grid is clipped to (sph.cells.domain_box: the scene's box, else the
         #: facing axis-aligned walls, else unbounded), so a far particle cannot inflate every cell

@@ -115,7 +115,8 @@ class DomainSpec:
         "sphere its own restitution and friction.", None)
     periodic: list[Literal["x", "y", "z"]] = _key(
         "Axes along which the fluid is periodic (docs/model.md section 6): no walls on that axis, the fluid block spans it "
-        "with a whole number of spacings. Fluid-only scenes, one process.", default_factory=list)
+        "with a whole number of spacings. Fluid-only scenes (also under mpirun: the halos cross the periodic faces); "
+        "fixed spheres clear of the faces in one process only.", default_factory=list)
     wall_velocity: dict[Face, SpeedVec] = _key(
         "Velocity (m/s) of domain faces as the fluid sees it, by face (\"x-\", \"x+\", \"y-\", ...), e.g. "
         "`\"y+\" = [1.0, 0.0]`: a wall may only slide along itself; with `sph.wall_slip = \"no_slip\"` it shears "

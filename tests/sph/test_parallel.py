@@ -1,15 +1,18 @@
-"""SPH over MPI ranks (sph/parallel.py): the bisection, and 2 ranks against 1 under mpirun
-(dam-break front, settling trajectory on both DEM backends)."""
+"""SPH over MPI ranks (sph/parallel.py): the bisection and its neighbour-rank lists, and 2-4
+ranks against 1 under mpirun (dam-break front, settling trajectory on both DEM backends, a
+periodic channel and a doubly periodic vortex)."""
 import os
 import shutil
 import subprocess
 import sys
 
+import json
+
 import h5py
 import numpy as np
 import pytest
 
-from sph.parallel import near_box, owners, rcb_boxes
+from sph.parallel import halo_boxes, near_box, neighbour_plan, owners, period_shifts, rcb_boxes
 
 ENV = dict(os.environ, NUMBA_NUM_THREADS="1", OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
 
@@ -40,6 +43,41 @@ def test_bisection_gives_every_point_one_owner_and_balances(ranks):
     w = 0.05
     sel = near_box(x, boxes[0], w)
     assert sel[own == 0].all() and sel.sum() > counts[0]
+
+
+@pytest.mark.parametrize("ranks,periodic", [(4, False), (7, False), (7, True), (3, True)])
+def test_neighbour_lists_hold_every_rank_a_halo_needs(ranks, periodic):
+    """neighbour_plan against brute force: every (rank, shift) to which some particle of
+    rank r belongs as halo is in r's list; the lists are shorter than all ranks on a long
+    domain; and what r sends s under a shift, s expects from r (the reverse shift)."""
+    rng = np.random.default_rng(2)
+    x = np.zeros((4000, 3))
+    x[:, :2] = rng.random((4000, 2)) * [6.0, 1.0]
+    lo, hi = np.zeros(3), np.array([6.0, 1.0, 0.0])
+    per = np.array([periodic, False, False])
+    boxes = rcb_boxes(x, ranks, 2)
+    hb = halo_boxes(boxes, per, lo, hi)
+    shifts = period_shifts(per, lo, hi) if periodic else np.zeros((1, 3))
+    assert np.all(shifts[0] == 0) and len(shifts) == (3 if periodic else 1)
+    width = 0.1
+    plan = neighbour_plan(hb, width, shifts)
+    own = owners(x, boxes)
+    for r in range(ranks):
+        mine = x[own == r]
+        for s in range(ranks):
+            for k, o in enumerate(shifts):
+                if s == r and k == 0:
+                    continue
+                needed = near_box(mine + o, hb[s], width).any()
+                assert not needed or (s, k) in plan[r], (r, s, k)
+        for s, k in plan[r]:
+            back = int(np.flatnonzero(np.all(shifts == -shifts[k], axis=1))[0])
+            assert (r, back) in plan[s]
+    if ranks == 7:  # cut into strips along x: a strip's neighbours are the strips beside it
+        assert max(len({s for s, _ in p}) for p in plan) < ranks - 1
+    if periodic:  # the first strip sends the last its particles near lo, shifted by +L
+        first, last = int(np.argmin(boxes[:, 0, 0])), int(np.argmax(boxes[:, 1, 0]))
+        assert any(s == last and shifts[k][0] > 0 for s, k in plan[first])  # x + L lies beyond hi
 
 
 def mpirun(ranks, args, out):
@@ -146,3 +184,54 @@ def test_two_rank_run_killed_and_resumed(tmp_path):
     with h5py.File(tmp_path / "ref" / "settling.h5") as a, h5py.File(out / "settling.h5") as b:
         assert a["spheres/time"].shape == b["spheres/time"].shape
         assert np.abs(a["spheres/position"][:] - b["spheres/position"][:]).max() < 1e-4
+
+
+def _mpirun_script(ranks, script, *args):
+    cmd = ["mpirun", "-np", str(ranks), "--oversubscribe", sys.executable, script, *map(str, args)]
+    p = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(not have_mpi(), reason="mpirun or mpi4py is not installed")
+@pytest.mark.parametrize("ranks", [1, 3, 4])
+def test_doubly_periodic_vortex_on_ranks_matches_one_process(ranks):
+    """Periodic along x and y (a Taylor-Green vortex with viscosity, density diffusion and
+    shifting; boxes never re-cut): 1 rank (its halo is its own periodic images), 3 ranks
+    (uneven boxes) and 4 (each box meets the others across faces and corners) against the
+    plain solver, 40 steps. Measured: 2.2e-16 m, 1.4e-15 m/s (of 1 m/s), 2.3e-13 kg/m^3 on
+    each: summation order only, so no image is missing or counted twice."""
+    got = _mpirun_script(ranks, os.path.join(os.path.dirname(__file__), "periodic_ranks.py"), 30, 40)
+    assert got["ranks"] == ranks and got["time"][0] == got["time"][1]
+    assert min(got["halo"]) > 0
+    assert got["dx"] < 1e-13 and got["dv"] < 1e-12 and got["drho"] < 1e-9
+
+
+@pytest.mark.skipif(not have_mpi(), reason="mpirun or mpi4py is not installed")
+def test_periodic_channel_on_two_ranks_matches_one(tmp_path):
+    """The poiseuille scene (periodic along x, no-slip walls, laminar viscosity) made 2 mm
+    long, so the 2-rank cut runs across the flow and each rank's halo comes across the cut
+    and across the periodic face from the other rank; boxes re-cut from measured times.
+    Measured after 0.1 s (760 steps): positions bitwise, velocity 3.4e-21 m/s of a 1.1e-5
+    m/s peak (3e-16), density 1.1e-13 kg/m^3."""
+    args = ["poiseuille", "--set", "domain.hi=[2.0e-3,1.0e-3]", "--set", "fluid.0.hi=[2.0e-3,1.0e-3]",
+            "--set", "numerics.t_end=0.1", "--set", "numerics.output_interval=0.025"]
+    mpirun(1, args, tmp_path / "one")
+    mpirun(2, args, tmp_path / "two")
+    with h5py.File(tmp_path / "one" / "poiseuille.h5") as a, h5py.File(tmp_path / "two" / "poiseuille.h5") as b:
+        assert b.attrs["ranks"] == 2
+        va, vb = a["fluid/velocity"][:], b["fluid/velocity"][:]
+        u_max = np.abs(va[-1, :, 0]).max()
+        assert u_max > 5e-6  # the flow started
+        assert np.abs(va - vb).max() < 1e-12 * u_max
+        assert np.abs(a["fluid/position"][:] - b["fluid/position"][:]).max() < 1e-15
+        assert np.abs(a["fluid/density"][:] - b["fluid/density"][:]).max() < 1e-9
+
+
+@pytest.mark.skipif(not have_mpi(), reason="mpirun or mpi4py is not installed")
+def test_periodic_fluid_with_spheres_refused_under_mpi(tmp_path):
+    cmd = ["mpirun", "-np", "2", "--oversubscribe", sys.executable, "-m", "coupler.cli", "run", "cylinder_array",
+           "--dem", "native", "--no-progress", "--out", str(tmp_path)]
+    p = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=300)
+    assert p.returncode != 0
+    assert "domain.periodic: periodic fluid with spheres runs in one process only" in p.stdout + p.stderr
