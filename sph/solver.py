@@ -200,7 +200,7 @@ class FluidSolver:
             self.counters["ghosts_made"] += n_ghost
         else:
             self._buffers(n_all, 0)
-        if self.periodic.any():  # images of the particles and wall ghosts, after the wall ghosts
+        if self.own_images:  # images of the particles and wall ghosts, after the wall ghosts
             reach = 2.0 * self.h
             n_img = K.count_periodic_images(x, n_all, self.gx, n_ghost, self.box_lo, self.box_hi, self.periodic, reach)
             self._buffers(n_all, n_ghost + n_img, keep=n_ghost)

@@ -76,12 +76,11 @@ def channel(name: str, kernel: str, h_factor: float, across: int, times) -> dict
             "errors": errors, "steps": f.steps, "wall_seconds": time.perf_counter() - t0, "profiles": profiles}
 
 
-def taylor_green(n: int, shifting: bool, diffusion: bool = True, fraction: float = 1.0, re: float = 100.0) -> dict:
-    """The Taylor-Green vortex in a periodic unit box (U = 1): fitted decay rate of the kinetic
-    energy over ``fraction`` of a decay time against 16 pi^2 nu."""
+def taylor_green_setup(n: int, shifting: bool, diffusion: bool = True, re: float = 100.0) -> tuple:
+    """The Taylor-Green vortex's fluid: (SPHParams, FluidState) of n x n particles in the
+    periodic unit box (U = 1 m/s, nu = U L / re, c_s = 10 U, h = 1.3 s, laminar viscosity)."""
     from sph.eos import density_from_pressure, tait_B
     from sph.params import FluidState, SPHParams
-    from sph.solver import FluidSolver
     L = U = 1.0
     nu, c_s, rho0, s = U * L / re, 10.0 * U, 1000.0, L / n
     g = (np.arange(n) + 0.5) * s
@@ -97,7 +96,16 @@ def taylor_green(n: int, shifting: bool, diffusion: bool = True, fraction: float
     params = SPHParams(dim=2, h=1.3 * s, rho0=rho0, c_s=c_s, B=B, laminar_viscosity=True, nu=nu,
                        density_diffusion=diffusion, particle_shifting=shifting, spacing=s, pair_d0=0.25 * s,
                        periodic=(True, True, False), box_lo=np.zeros(3), box_hi=np.array([L, L, 0.0]))
-    f = FluidSolver(params, FluidState(x, v, density_from_pressure(p, rho0, B), np.full(n * n, rho0 * s * s)))
+    return params, FluidState(x, v, density_from_pressure(p, rho0, B), np.full(n * n, rho0 * s * s))
+
+
+def taylor_green(n: int, shifting: bool, diffusion: bool = True, fraction: float = 1.0, re: float = 100.0) -> dict:
+    """The Taylor-Green vortex in a periodic unit box (U = 1): fitted decay rate of the kinetic
+    energy over ``fraction`` of a decay time against 16 pi^2 nu."""
+    from sph.solver import FluidSolver
+    L = 1.0
+    f = FluidSolver(*taylor_green_setup(n, shifting, diffusion, re))
+    nu = f.params.nu
     rate = 16 * np.pi ** 2 * nu / L ** 2
     ts, kes = [0.0], [f.kinetic_energy()]
     t0 = time.perf_counter()
