@@ -212,8 +212,8 @@ def test_periodic_channel_on_two_ranks_matches_one(tmp_path):
     """The poiseuille scene (periodic along x, no-slip walls, laminar viscosity) made 2 mm
     long, so the 2-rank cut runs across the flow and each rank's halo comes across the cut
     and across the periodic face from the other rank; boxes re-cut from measured times.
-    Measured after 0.1 s (760 steps): positions bitwise, velocity 3.4e-21 m/s of a 1.1e-5
-    m/s peak (3e-16), density 1.1e-13 kg/m^3."""
+    Measured over 0.2 s (1516 steps; the test runs the first 0.1 s): positions bitwise,
+    velocity 3.4e-21 m/s of a 1.1e-5 m/s peak (3e-16), density 1.1e-13 kg/m^3."""
     args = ["poiseuille", "--set", "domain.hi=[2.0e-3,1.0e-3]", "--set", "fluid.0.hi=[2.0e-3,1.0e-3]",
             "--set", "numerics.t_end=0.1", "--set", "numerics.output_interval=0.025"]
     mpirun(1, args, tmp_path / "one")
