@@ -67,10 +67,11 @@ TAG_HALO, TAG_MIGRATE = 11, 12
 #: neighbour, Mprobe + Mrecv (the message carries its size: one message per pair and
 #: direction, empty ones included, and only neighbours talk); or "alltoallv", one Alltoall of
 #: the counts and one Alltoallv of the rows, in which every rank takes part. Measured
-#: (docs/benchmarks.md, "SPH halo exchange"): p2p is as fast or faster at 2 and 4 ranks, and it
-#: is the one whose cost does not grow with the rank count. Re-cut boxes (every
-#: REBALANCE_EVERY steps at most) let any particle change owner: that migration always uses
-#: Alltoallv.
+#: (docs/benchmarks.md, "SPH halo exchange"; 2 loaded cores): the two are the same within the
+#: noise at 2 and 4 ranks (fastest exchange at 200k on 4 ranks: 1.59 and 1.50 ms; the old
+#: pickled all-rank exchange 5.39 ms); p2p is the default because only neighbours talk, so
+#: its cost does not grow with the rank count. Re-cut boxes (every REBALANCE_EVERY steps at
+#: most) let any particle change owner: that migration always uses Alltoallv.
 EXCHANGE = "p2p"
 
 
