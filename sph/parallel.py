@@ -182,7 +182,7 @@ def pack_rows(x, v, rho, m, ids, idx, count, shift, out, at, with_ids):
             out[r, 8] = ids[i]
 
 
-def period_shifts(periodic, box_lo: np.ndarray, box_hi: np.ndarray) -> np.ndarray:
+def period_shifts(periodic: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> np.ndarray:
     """The copies (K, 3) of space a rank's halo may come from: the zero shift first, then
     every combination of +L_k and -L_k (L_k = box_hi[k] - box_lo[k], m) over the periodic
     axes (2, 8 or 26 more for one, two or three periodic axes)."""
@@ -198,7 +198,7 @@ def period_shifts(periodic, box_lo: np.ndarray, box_hi: np.ndarray) -> np.ndarra
     return np.array(out)
 
 
-def halo_boxes(boxes: np.ndarray, periodic, box_lo: np.ndarray, box_hi: np.ndarray) -> np.ndarray:
+def halo_boxes(boxes: np.ndarray, periodic: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> np.ndarray:
     """The bisection boxes (ranks, 2, 3) with their open outer faces closed at the domain's
     faces along the periodic axes (a periodic axis's positions stay in [lo, hi), so the
     clipped box holds the same particles; its shifted copies are then finite). Ownership
