@@ -47,13 +47,19 @@ def spheres_in_domain(scene: Scene) -> list[tuple[str, str]]:
     problems = []
     if s.count == 0:
         return problems
-    lo_gap = s.position[:, :dim] - s.radius[:, None] - scene.lo[:dim]
-    hi_gap = scene.hi[:dim] - s.position[:, :dim] - s.radius[:, None]
+    # **[choice]** along a periodic axis a sphere may straddle the seam, its centre in [lo, hi)
+    # (given there, not wrapped: a centre outside is refused, as on the other axes)
+    periodic = np.asarray(scene.periodic[:dim], dtype=bool)
+    lo_gap = s.position[:, :dim] - np.where(periodic, 0.0, s.radius[:, None]) - scene.lo[:dim]
+    hi_gap = scene.hi[:dim] - s.position[:, :dim] - np.where(periodic, 0.0, s.radius[:, None])
     tol = 1e-9 * float(s.radius.max())
-    bad = np.where((lo_gap < -tol).any(axis=1) | (hi_gap < -tol).any(axis=1))[0]
+    bad = np.where((lo_gap < -tol).any(axis=1) | (hi_gap < -tol).any(axis=1)
+                   | ((hi_gap <= 0.0) & periodic).any(axis=1))[0]
     for i in bad[:10]:
+        where = (" (along a periodic axis its centre must lie in [lo, hi))" if periodic.any() else "")
         problems.append((s.labels[i], f"sphere at {s.position[i, :dim].tolist()} with radius {s.radius[i]:g} "
-                                      f"is not inside the domain [{scene.lo[:dim].tolist()}, {scene.hi[:dim].tolist()}]"))
+                                      f"is not inside the domain [{scene.lo[:dim].tolist()}, {scene.hi[:dim].tolist()}]"
+                                      + where))
     if len(bad) > 10:
         problems.append(("spheres", f"... and {len(bad) - 10} more spheres outside the domain"))
     return problems
@@ -94,7 +100,8 @@ def spin_needs_rotation(scene: Scene) -> list[tuple[str, str]]:
 def initial_overlaps(scene: Scene, tolerance: float) -> list[tuple[str, str]]:
     """No two spheres overlap by more than ``tolerance`` x the smaller radius at t = 0."""
     s = scene.spheres
-    found = find_overlaps(s.position, s.radius, tolerance)
+    from ..dem.backend import periodic_box
+    found = find_overlaps(s.position, s.radius, tolerance, periodic_box(scene) if any(scene.periodic) else None)
     problems = [(s.labels[i], f"overlaps {s.labels[j]} by {o:.3g} m at t = 0 (tolerance {tolerance:g} x radius)")
                 for i, j, o in found[:10]]
     if len(found) > 10:
@@ -139,7 +146,6 @@ def fluid_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
     if scene.plan.has("wall_ghosts") and scene.walls.count > 16:
         problems.append(("walls", f"{scene.walls.count} walls: wall_ghosts mirrors a particle across at most 16 "
                                   "walls (sph/kernels.py), more would be ignored silently"))
-    problems += periodic_consistent(scene, spec)
     problems += level_water(scene, spec)
     return problems
 
@@ -188,34 +194,21 @@ def level_water(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
 
 
 def periodic_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
-    """Periodic axes and moving walls: what the fluid solver supports today (fluid-only
-    scenes; a lattice that tiles the period, so the seam is no denser than the bulk)."""
+    """Periodic axes and moving walls: what the solvers support (a lattice that tiles the
+    period, so the seam is no denser than the bulk; spheres that meet, and act on the
+    fluid, through one image only)."""
     problems = []
     fluid = scene.fluid
     moving = scene.walls.velocity is not None and np.abs(scene.walls.velocity).max(initial=0.0) > 0.0
-    if not any(fluid.periodic) and not moving:
+    if not any(scene.periodic) and not moving:
         return problems
     if scene.spheres.count and moving:
         problems.append(("domain.wall_velocity", "moving walls are for fluid-only scenes so far (the DEM "
                                                  "backends have none): remove the spheres or this key"))
-    elif scene.spheres.count:
-        # **[choice]** periodic fluid around spheres held fixed clear of the periodic faces (a
-        # cylinder in a periodic channel or array): the sphere's reach, r_s + 2h, stays within
-        # the box, so its forces see real particles only and no sphere crosses a face; spheres
-        # that move, or sit at a face, need periodic DEM backends (not yet)
-        fixed = np.asarray(scene.spheres.fixed, dtype=bool)
-        for j in range(scene.spheres.count):
-            label = scene.spheres.labels[j]
-            if not fixed[j]:
-                problems.append((f"{label}.fixed", "with domain.periodic every sphere must be fixed (the DEM "
-                                                   "backends are not periodic yet)"))
-                continue
-            reach = float(scene.spheres.radius[j]) + 2.0 * fluid.h
-            for axis in range(scene.dimension):
-                c = float(scene.spheres.position[j][axis])
-                if fluid.periodic[axis] and not (scene.lo[axis] + reach <= c <= scene.hi[axis] - reach):
-                    problems.append((f"{label}.position", f"a sphere must stay r_s + 2h = {reach:g} m clear of the "
-                                                          f"periodic faces along {'xyz'[axis]}"))
+    if scene.spheres.count:
+        problems += periodic_spheres(scene, spec)
+    if fluid is None:
+        return problems
     s = fluid.spacing
     for axis in range(scene.dimension):
         if not fluid.periodic[axis]:
@@ -234,6 +227,59 @@ def periodic_consistent(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
                                          or abs(block.hi[axis] - scene.hi[axis]) > 1e-9 * period):
                 problems.append((f"fluid[{k}]", f"along the periodic axis {name} a fluid block must span the domain "
                                                 f"[{scene.lo[axis]:g}, {scene.hi[axis]:g}]"))
+    return problems
+
+
+def periodic_spheres(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
+    """Spheres with periodic axes (both DEM backends, and the coupling's sphere images,
+    :mod:`coupler.coupling.images`): no wall across a periodic axis; every period longer
+    than twice the DEM neighbour list's reach, 2 (2 r_max + skin), so that a pair meets
+    through one image (coupler.dem.native.kernels.neighbours; LIGGGHTS the same); with fluid,
+    longer than twice a sphere's reach on the fluid, 2 (r_s + max(2h, delta_w0, D_visc)) (the
+    sphere diameter + 4h at least), so that a fluid particle meets one image of a sphere;
+    ghosts of mode B (which act on neighbours across the seam) refused."""
+    problems = []
+    axes = [k for k in range(scene.dimension) if scene.periodic[k]]
+    if not axes:
+        return problems
+    s, w = scene.spheres, scene.walls
+    n_explicit = len(spec.walls)
+    for k in range(w.count):
+        across = [a for a in axes if abs(float(w.normal[k][a])) > 1e-12]
+        if across:
+            problems.append((f"walls[{k}].normal" if k < n_explicit else "domain.walls",
+                             f"a wall may not face along the periodic axis {'xyz'[across[0]]} (its plane would cut "
+                             "the period: a sphere crossing the seam would jump through it)"))
+    rmax = float(s.radius.max())
+    skin = scene.dem.skin if scene.dem.skin is not None else 0.3 * float(s.radius.mean())
+    # **[choice]** the period must exceed twice the neighbour list's reach (not only the
+    # contact's 2 (r_i + r_j)): the list stores a pair once, by partner id, so no pair may be
+    # within reach through two images; a shorter box needs a smaller dem.skin
+    need_dem = 2.0 * (2.0 * rmax + skin)
+    reach = 0.0
+    fluid, cp = scene.fluid, scene.coupling
+    if fluid is not None and cp is not None:
+        reach = 2.0 * fluid.h
+        if scene.plan.has("mlj"):
+            reach = max(reach, float(np.max(cp.delta_w0)))
+        if scene.plan.has("friction"):
+            reach = max(reach, float(np.max(cp.d_visc)))
+        if scene.plan.has("ghosts") and cp.ghost_mode == "B":
+            problems.append(("coupling.ghost_mode", "ghosts of mode \"B\" are not periodic (a ghost acts on the "
+                                                    "neighbours of its parent, which across the seam are not "
+                                                    "imaged): use \"A\" or solid_boundary with domain.periodic"))
+    need_fluid = 2.0 * (rmax + reach) if reach > 0.0 else 0.0
+    for a in axes:
+        period = float(scene.hi[a] - scene.lo[a])
+        if not period > need_dem:
+            problems.append(("domain.periodic", f"the period along {'xyz'[a]} ({period:g} m) must exceed "
+                                                f"2 (2 r_max + skin) = {need_dem:g} m (r_max = {rmax:g} m, skin = "
+                                                f"{skin:g} m, dem.skin) so that two spheres meet through one image"))
+        if need_fluid and not period > need_fluid:
+            problems.append(("domain.periodic", f"the period along {'xyz'[a]} ({period:g} m) must exceed "
+                                                f"2 (r_s + reach) = {need_fluid:g} m (r_s = {rmax:g} m, its reach on "
+                                                f"the fluid {reach:g} m: 2h, coupling.delta_w0 or D_visc) so that a "
+                                                "fluid particle meets one image of a sphere"))
     return problems
 
 
@@ -315,4 +361,4 @@ def scene_problems(scene: Scene, spec: SceneSpec) -> list[tuple[str, str]]:
     tol = scene.numerics.overlap_tolerance
     return (effect_inputs(scene, spec) + spheres_in_domain(scene) + spheres_clear_of_walls(scene, tol)
             + spin_needs_rotation(scene) + initial_overlaps(scene, tol) + numerics_consistent(scene)
-            + fluid_consistent(scene, spec))
+            + fluid_consistent(scene, spec) + periodic_consistent(scene, spec))

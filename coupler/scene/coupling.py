@@ -23,13 +23,19 @@ COUPLING_EFFECTS = ("mlj", "ghosts", "solid_boundary", "friction")
 WATER_VISCOSITY = 1.0e-3  # Pa s, for the default friction coefficient mu_v = 2 eta_f / s
 
 
-def carve_spheres(fluid: Fluid, spheres: Spheres) -> Fluid:
-    """The fluid without the particles whose centre lies inside a sphere."""
+def carve_spheres(fluid: Fluid, spheres: Spheres, pbox: np.ndarray | None = None) -> Fluid:
+    """The fluid without the particles whose centre lies inside a sphere (through the
+    periodic axes of ``pbox``, coupler.dem.backend.periodic_box, where given: a sphere
+    straddling the seam carves the fluid on both sides)."""
     if spheres.count == 0:
         return fluid
+    from ..dem.backend import minimum_image
     keep = np.ones(fluid.count, dtype=bool)
     for c, r in zip(spheres.position, spheres.radius):
-        keep &= np.sum((fluid.position - c) ** 2, axis=1) >= r * r
+        d = fluid.position - c
+        if pbox is not None:
+            d = minimum_image(d, pbox)
+        keep &= np.sum(d ** 2, axis=1) >= r * r
     if keep.all():
         return fluid
     return dataclasses.replace(fluid, position=fluid.position[keep], velocity=fluid.velocity[keep],

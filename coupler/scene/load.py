@@ -446,7 +446,8 @@ def build_scene(raw: dict, source: str = "scene") -> Scene:
     fluid = _build_fluid(spec, dim, np.where(periodic, 0.0, gravity), plan.has("gravity"), problems, periodic)
     coupling = None
     if fluid is not None and spheres.count:
-        fluid = carve_spheres(fluid, spheres)
+        from ..dem.backend import periodic_box
+        fluid = carve_spheres(fluid, spheres, periodic_box(lo=lo, hi=hi, periodic=periodic) if any(periodic) else None)
     if not problems:
         coupling = build_coupling(spec, plan.effects, dim, gravity, fluid, spheres, problems)
 
@@ -456,7 +457,7 @@ def build_scene(raw: dict, source: str = "scene") -> Scene:
     scene = Scene(name=spec.name, description=spec.description, dimension=dim, lo=lo, hi=hi, plan=plan,
                   materials=materials, spheres=spheres, walls=walls, gravity=gravity, dem=spec.dem,
                   numerics=spec.numerics, output=spec.output, fluid=fluid, coupling=coupling, source=source,
-                  raw=raw)
+                  raw=raw, periodic=periodic)
     if not problems:
         from .checks import scene_problems
         problems += scene_problems(scene, spec)

@@ -158,6 +158,8 @@ class Scene:
     fluid: Fluid | None = None
     coupling: Coupling | None = None
     source: str = "scene"
+    #: periodic axes of the box [lo, hi] (``domain.periodic``), for the fluid and the spheres
+    periodic: tuple[bool, bool, bool] = (False, False, False)
     raw: dict = field(default_factory=dict, repr=False)
 
     def fluid_setup(self):

@@ -85,17 +85,39 @@ def random_pack(lo: np.ndarray, hi: np.ndarray, radius: float, radius_max: float
     return out, radii.copy()
 
 
-def find_overlaps(position: np.ndarray, radius: np.ndarray, tolerance: float) -> list[tuple[int, int, float]]:
+def close_pairs(position: np.ndarray, reach: float, pbox: np.ndarray | None = None) -> np.ndarray:
+    """Pairs (P, 2) of centres (N, 3) within ``reach`` (m) of each other, through the
+    periodic axes of ``pbox`` (coupler.dem.backend.periodic_box) where given: a k-d tree
+    with a period on those axes (cKDTree's boxsize) and, on the others, one longer than the
+    spread plus 2 reach (so no pair is found through it)."""
+    if pbox is None or not np.any(pbox[1] > 0.0):
+        return cKDTree(position).query_pairs(reach, output_type="ndarray")
+    lo = position.min(axis=0)
+    size = position.max(axis=0) - lo + 2.0 * reach + 1.0
+    periodic = pbox[1] > 0.0
+    lo = np.where(periodic, pbox[0], lo)
+    size = np.where(periodic, pbox[1], size)
+    y = np.mod(position - lo, size)
+    y = np.where(y >= size, 0.0, y)
+    return cKDTree(y, boxsize=size).query_pairs(reach, output_type="ndarray")
+
+
+def find_overlaps(position: np.ndarray, radius: np.ndarray, tolerance: float,
+                  pbox: np.ndarray | None = None) -> list[tuple[int, int, float]]:
     """Pairs (i, j, overlap in m) whose overlap r_i + r_j - |x_i - x_j| exceeds
-    ``tolerance`` times the smaller radius."""
+    ``tolerance`` times the smaller radius; with ``pbox`` (coupler.dem.backend.periodic_box)
+    the separation is the minimum image along its periodic axes."""
     if len(radius) < 2:
         return []
-    tree = cKDTree(position)
-    pairs = tree.query_pairs(2.0 * float(radius.max()), output_type="ndarray")
+    pairs = close_pairs(position, 2.0 * float(radius.max()), pbox)
     if len(pairs) == 0:
         return []
     i, j = pairs[:, 0], pairs[:, 1]
-    dist = np.linalg.norm(position[i] - position[j], axis=1)
+    d = position[i] - position[j]
+    if pbox is not None:
+        from ..dem.backend import minimum_image
+        d = minimum_image(d, pbox)
+    dist = np.linalg.norm(d, axis=1)
     overlap = radius[i] + radius[j] - dist
     bad = overlap > tolerance * np.minimum(radius[i], radius[j])
     return [(int(a), int(b), float(o)) for a, b, o in zip(i[bad], j[bad], overlap[bad])]

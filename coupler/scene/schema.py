@@ -114,8 +114,10 @@ class DomainSpec:
         "Material (a name under `[materials]`) of the domain walls; absent: rigid walls (sigma = 0) that lend the "
         "sphere its own restitution and friction.", None)
     periodic: list[Literal["x", "y", "z"]] = _key(
-        "Axes along which the fluid is periodic (docs/model.md section 6): no walls on that axis, the fluid block spans it "
-        "with a whole number of spacings. Fluid-only scenes, one process.", default_factory=list)
+        "Axes along which the box is periodic, for the fluid and the spheres (docs/model.md section 6): no walls on that "
+        "axis, the fluid block spans it with a whole number of spacings, a sphere's centre lies in [lo, hi) (it may "
+        "straddle the seam); the period must exceed 2 (2 r_max + skin) and, with fluid, 2 (r_s + 2h). One process (the "
+        "fluid is not yet decomposed over MPI ranks with it, nor LIGGGHTS).", default_factory=list)
     wall_velocity: dict[Face, SpeedVec] = _key(
         "Velocity (m/s) of domain faces as the fluid sees it, by face (\"x-\", \"x+\", \"y-\", ...), e.g. "
         "`\"y+\" = [1.0, 0.0]`: a wall may only slide along itself; with `sph.wall_slip = \"no_slip\"` it shears "

@@ -6,7 +6,7 @@ import numpy as np
 from sph.cells import domain_box
 
 from ...scene import Scene
-from ..backend import ContactStats, DEMBackend, SphereState, check_advance
+from ..backend import ContactStats, DEMBackend, SphereState, check_advance, periodic_box, wrap_into_box
 from ..properties import inertia_factor, law_code, pair_table, sphere_mass, wall_material_index
 from . import kernels as K
 
@@ -26,7 +26,9 @@ class NativeDEM(DEMBackend):
         density = np.array([scene.materials[m].density for m in s.material], dtype=float).reshape(n)
         self.scene = scene
         self.dim = dim
-        self.x = np.ascontiguousarray(s.position, dtype=float).copy()
+        #: the periodic box (coupler.dem.backend.periodic_box): centres wrapped into it
+        self.pbox = periodic_box(scene)
+        self.x = np.ascontiguousarray(wrap_into_box(s.position, self.pbox))
         self.v = np.ascontiguousarray(s.velocity, dtype=float).copy()
         self.w = np.ascontiguousarray(s.omega, dtype=float).copy()
         self.radius = s.radius.astype(float).copy()
@@ -71,7 +73,7 @@ class NativeDEM(DEMBackend):
         self.stats_i = np.zeros(K.N_STATS_I, dtype=np.int64)
         self.stats_f = np.zeros(K.N_STATS_F)
         self._time = 0.0
-        self.nbr_start, self.nbr_idx = K.build_neighbours(self.x, self.radius, self.skin, dim, self.domain)
+        self.nbr_start, self.nbr_idx = K.neighbours(self.x, self.radius, self.skin, dim, self.domain, self.pbox)
         #: the tangential displacement (m) of each neighbour pair, (>= P, 3): current, scratch,
         #: the predictor-corrector's midpoint (K.contact_forces; they grow with the list)
         self.hist = self._history_tables(self.nbr_idx.shape[0])
@@ -91,7 +93,7 @@ class NativeDEM(DEMBackend):
         K.contact_forces(self.x, self.v, self.w, self.v, self.w, False, self.radius, self.inv_mass, self.mat,
                          self.nbr_start, self.nbr_idx, self.wall_p, self.wall_n, self.wall_m, self.props, self.flags,
                          h[0], h[0], h[1], wh[0], wh[0], wh[1], 0.0, 0.0, 0.0, self.fc, self.tc, self.stats_i,
-                         self.stats_f)
+                         self.stats_f, self.pbox)
 
     @property
     def count(self) -> int:
@@ -109,7 +111,7 @@ class NativeDEM(DEMBackend):
             self.scheme, int(substeps), float(dt), self.x, self.v, self.w, self.q, self.fc, self.tc, self.f_ext, self.t_ext,
             self.gravity, self.mass, self.inv_mass, self.inv_inertia, self.radius, self.mat, self.props, self.flags,
             self.wall_p, self.wall_n, self.wall_m, self.nbr_start, self.nbr_idx, self.x_ref, self.skin, self.domain,
-            ha, hb, hc, wa, wb, wc, self.stats_i, self.stats_f, self.scratch)
+            ha, hb, hc, wa, wb, wc, self.stats_i, self.stats_f, self.scratch, self.pbox)
         self.nbr_start, self.nbr_idx = out[0], out[1]
         self.hist = list(out[2:5])  # the current history first
         self.whist = list(out[5:8])
@@ -191,13 +193,14 @@ class NativeDEM(DEMBackend):
             if value.shape != getattr(self, name).shape:
                 raise CheckpointError(f"checkpoint array {key} has shape {value.shape}, the run {getattr(self, name).shape}")
             getattr(self, name)[...] = value
+        self.x[...] = wrap_into_box(self.x, self.pbox)  # LIGGGHTS' positions may lie up to skin/2 beyond a face
         self._time = float(d["time"])
         self.q[...] = 0.0
         self.q[:, 0] = 1.0
         for wh in self.whist:
             wh[...] = 0.0
         self.stats_f[...] = 0.0
-        self.nbr_start, self.nbr_idx = K.build_neighbours(self.x, self.radius, self.skin, self.dim, self.domain)
+        self.nbr_start, self.nbr_idx = K.neighbours(self.x, self.radius, self.skin, self.dim, self.domain, self.pbox)
         self.hist = self._history_tables(self.nbr_idx.shape[0])
         self.x_ref[...] = self.x
         self._initial_forces()

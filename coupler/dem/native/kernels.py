@@ -35,6 +35,16 @@ entries by partner id (:func:`carry_history`); a pair keeps its row (min(i, j)) 
 sign of its displacement. Sphere-wall history is in (N, W, 3) arrays. Each evaluation reads
 the history of the step's start ("base") and, for the force, a "read" table, and writes a
 fresh "out" table that holds exactly the current contacts.
+
+Periodic axes (``domain.periodic``): ``pbox`` (2, 3) holds the box's lower corner and, per
+axis, the period (m; 0 on an axis that is not periodic). Positions are wrapped into
+``[lo, lo + L)`` after every drift (:func:`wrap_positions`); a pair's separation is its
+minimum image (:func:`_min_image`), so a contact across the seam is the same contact as one
+in the middle of the box; the neighbour list finds such pairs through images of the spheres
+near the faces (:func:`neighbours`) and stores them by partner id like any other pair, so
+the contact history survives both the wrap and a rebuild. The scene checks keep every
+period above ``2 (2 r_max + skin)`` (coupler.scene.checks.periodic_consistent): a pair then
+has one image within the list's reach.
 """
 from __future__ import annotations
 
@@ -74,6 +84,121 @@ N_STATS_I = 13
 # of the last evaluation
 T_MAXOV, T_MAXVC, T_ENERGY, T_NPAIR, T_NWALL = range(5)
 N_STATS_F = 5
+
+
+@jit
+def is_periodic(pbox):
+    """Whether any axis of ``pbox`` (module doc) is periodic."""
+    return pbox[1, 0] > 0.0 or pbox[1, 1] > 0.0 or pbox[1, 2] > 0.0
+
+
+@jit
+def _min_image(dx, dy, dz, pbox):
+    """The minimum image of the separation (dx, dy, dz) (m) along the periodic axes."""
+    if pbox[1, 0] > 0.0:
+        dx -= pbox[1, 0] * math.floor(dx / pbox[1, 0] + 0.5)
+    if pbox[1, 1] > 0.0:
+        dy -= pbox[1, 1] * math.floor(dy / pbox[1, 1] + 0.5)
+    if pbox[1, 2] > 0.0:
+        dz -= pbox[1, 2] * math.floor(dz / pbox[1, 2] + 0.5)
+    return dx, dy, dz
+
+
+@jit
+def wrap_positions(x, pbox):
+    """Put every position back into [lo, lo + L) along the periodic axes of ``pbox`` (in
+    place; a coordinate that round-off leaves at lo + L becomes lo)."""
+    for k in range(3):
+        period = pbox[1, k]
+        if period <= 0.0:
+            continue
+        lo = pbox[0, k]
+        for i in range(x.shape[0]):
+            f = x[i, k] - lo
+            if f < 0.0 or f >= period:
+                y = x[i, k] - period * math.floor(f / period)
+                x[i, k] = lo if y >= lo + period or y < lo else y
+
+
+@jit
+def neighbours(x, radius, skin, dim, domain, pbox):
+    """:func:`build_neighbours` with the periodic axes of ``pbox`` (module doc): the same
+    half list (CSR, row min(i, j)), where a pair may be a pair of minimum images.
+
+    Without a periodic axis it is :func:`build_neighbours` itself (the same list, bitwise).
+    Otherwise every sphere within m = 2 r_max + skin of a periodic face gets an image
+    shifted by the period across it (and across every combination of such faces: edges,
+    corners), the list is built over spheres and images together (the grid's domain widened
+    by m on the periodic axes), and its pairs are mapped back to the spheres: a pair of two
+    images is dropped (its spheres meet directly), a pair (i, image of j) is kept as (i, j)
+    when i < j, else dropped (the same pair is (j, image of i): both images exist, since a
+    pair within m of each other across a face lies within m of it on both sides). Positions
+    must lie in the box (:func:`wrap_positions`) and the periods exceed 2 m (so no pair is
+    found twice). Returns (start (N+1,), idx (P,))."""
+    if not is_periodic(pbox):
+        return build_neighbours(x, radius, skin, dim, domain)
+    n = x.shape[0]
+    if n == 0:
+        return build_neighbours(x, radius, skin, dim, domain)
+    margin = 2.0 * radius.max() + skin
+    # per sphere and axis: -1 near the upper face (image at x - L), +1 near the lower (x + L), 0
+    side = np.zeros((n, 3), dtype=np.int64)
+    m = 0
+    for i in range(n):
+        count = 1
+        for k in range(3):
+            if pbox[1, k] > 0.0:
+                if x[i, k] < pbox[0, k] + margin:
+                    side[i, k] = 1
+                elif x[i, k] >= pbox[0, k] + pbox[1, k] - margin:
+                    side[i, k] = -1
+            if side[i, k] != 0:
+                count *= 2
+        m += count - 1
+    xa = np.empty((n + m, 3))
+    ra = np.empty(n + m)
+    orig = np.empty(n + m, dtype=np.int64)
+    for i in range(n):
+        xa[i, 0], xa[i, 1], xa[i, 2] = x[i, 0], x[i, 1], x[i, 2]
+        ra[i] = radius[i]
+        orig[i] = i
+    q = n
+    for i in range(n):
+        for combo in range(1, 8):  # bit k: shifted along axis k
+            ok = True
+            for k in range(3):
+                if (combo >> k) & 1 and side[i, k] == 0:
+                    ok = False
+            if not ok:
+                continue
+            for k in range(3):
+                xa[q, k] = x[i, k] + (side[i, k] * pbox[1, k] if (combo >> k) & 1 else 0.0)
+            ra[q] = radius[i]
+            orig[q] = i
+            q += 1
+    dom = domain.copy()
+    for k in range(3):
+        if pbox[1, k] > 0.0:
+            dom[0, k] = pbox[0, k] - margin
+            dom[1, k] = pbox[0, k] + pbox[1, k] + margin
+    sa, ia = build_neighbours(xa, ra, skin, dim, dom)
+    start = np.zeros(n + 1, dtype=np.int64)
+    for a in range(n):  # rows of images hold image pairs only (an image's index exceeds every sphere's)
+        for p in range(sa[a], sa[a + 1]):
+            b = ia[p]
+            if b < n or a < orig[b]:
+                start[a + 1] += 1
+    for a in range(n):
+        start[a + 1] += start[a]
+    idx = np.empty(start[n], dtype=np.int64)
+    for a in range(n):
+        f = start[a]
+        for p in range(sa[a], sa[a + 1]):
+            b = ia[p]
+            if b < n or a < orig[b]:
+                idx[f] = orig[b]
+                f += 1
+    return start, idx
 
 
 @jit
@@ -315,7 +440,7 @@ def _tangential(ex, ey, ez, utx, uty, utz, vtx, vty, vtz, rx, ry, rz, bx, by, bz
 @jit
 def contact_forces(x, v, w, vs, ws, split, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m, props,
                    flags, h_read, h_base, h_out, wh_read, wh_base, wh_out, a_force, a_out, dt, f, tq, stats_i,
-                   stats_f):
+                   stats_f, pbox):
     """Contact forces and torques of all sphere-sphere and sphere-wall contacts into f, tq.
 
     v, w: the velocities of the dampers (normal and tangential); vs, ws: those whose slip
@@ -325,8 +450,10 @@ def contact_forces(x, v, w, vs, ws, split, radius, inv_mass, mat, nbr_start, nbr
     Verlet: 1, 1; predictor-corrector: 0, 1/2 at the step's start and 0, 1 at the midpoint).
     h_read, h_base, h_out (>= P, 3): the tangential displacement (m) of the pair at each
     neighbour-list entry p (see the module doc); h_out is written for every entry (0 where
-    there is no contact), read only when tangential friction is on."""
+    there is no contact), read only when tangential friction is on. ``pbox``: the periodic
+    box (module doc); a pair's separation is its minimum image there."""
     n = x.shape[0]
+    periodic = is_periodic(pbox)
     law = flags[F_LAW]
     damp = flags[F_DAMP] != 0
     tang = flags[F_TANG] != 0
@@ -355,6 +482,8 @@ def contact_forces(x, v, w, vs, ws, split, radius, inv_mass, mat, nbr_start, nbr
             dx = x[i, 0] - x[j, 0]
             dy = x[i, 1] - x[j, 1]
             dz = x[i, 2] - x[j, 2]
+            if periodic:
+                dx, dy, dz = _min_image(dx, dy, dz, pbox)
             rsum = radius[i] + radius[j]
             d2 = dx * dx + dy * dy + dz * dz
             if d2 >= rsum * rsum:
@@ -548,12 +677,17 @@ def _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats
 
 
 @jit
-def _rebuild_state(x, x_ref, limit2):
+def _rebuild_state(x, x_ref, limit2, pbox):
     """0: the neighbour list is valid; 1: a sphere moved more than skin/2, rebuild;
-    2: a position is not finite (the run blew up: stop before binning garbage)."""
+    2: a position is not finite (the run blew up: stop before binning garbage). On a
+    periodic axis the displacement is the minimum image (a wrap is no move)."""
     out = 0
+    periodic = is_periodic(pbox)
     for i in range(x.shape[0]):
-        d = (x[i, 0] - x_ref[i, 0]) ** 2 + (x[i, 1] - x_ref[i, 1]) ** 2 + (x[i, 2] - x_ref[i, 2]) ** 2
+        dx, dy, dz = x[i, 0] - x_ref[i, 0], x[i, 1] - x_ref[i, 1], x[i, 2] - x_ref[i, 2]
+        if periodic:
+            dx, dy, dz = _min_image(dx, dy, dz, pbox)
+        d = dx * dx + dy * dy + dz * dz
         if not d < math.inf:  # inf or nan
             return 2
         if d > limit2:
@@ -608,16 +742,16 @@ def carry_history(old_start, old_idx, new_start, new_idx, cur, mid, tmp, carry_m
 
 @jit
 def _refresh_neighbours(x, x_ref, limit2, radius, skin, domain, flags, nbr_start, nbr_idx, stats_i, cur, mid, tmp,
-                        carry_mid):
+                        carry_mid, pbox):
     """Rebuild the neighbour list when a sphere moved more than skin/2, the contact history
     carried to it (:func:`carry_history`, tangential friction only). Returns (ok, start, idx,
     cur, mid, tmp); ok is False (and stats_i[S_NONFINITE] set) when a position is not finite."""
-    state = _rebuild_state(x, x_ref, limit2)
+    state = _rebuild_state(x, x_ref, limit2, pbox)
     if state == 2:
         stats_i[S_NONFINITE] = 1
         return False, nbr_start, nbr_idx, cur, mid, tmp
     if state == 1:
-        new_start, new_idx = build_neighbours(x, radius, skin, flags[F_DIM], domain)
+        new_start, new_idx = neighbours(x, radius, skin, flags[F_DIM], domain, pbox)
         if flags[F_TANG] != 0:
             cur, mid, tmp = carry_history(nbr_start, nbr_idx, new_start, new_idx, cur, mid, tmp, carry_mid)
         nbr_start, nbr_idx = new_start, new_idx
@@ -650,7 +784,7 @@ def _rotate_orientation(q, w, dt):
 @jit
 def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, inv_mass, inv_inertia, radius, mat,
             props, flags, wall_p, wall_n, wall_m, nbr_start, nbr_idx, x_ref, skin, domain,
-            hA, hB, hC, whA, whB, whC, stats_i, stats_f, scratch):
+            hA, hB, hC, whA, whB, whC, stats_i, stats_f, scratch, pbox):
     """Advance ``nsteps`` steps of ``dt``; scheme 0 = velocity Verlet, 1 = predictor-corrector.
 
     Velocity Verlet: half kick with the forces of the previous step (contact forces kept in
@@ -661,7 +795,8 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
     ``y_{n+1} = y_n + dt F(y_h)`` for y in {x, v, omega} and the tangential displacement.
     The orientation q (unit quaternions, output only) turns with the step's midpoint
     angular velocity when rotation is on.
-    ``domain`` (2, 3): the box the neighbour grid is clipped to (:func:`build_neighbours`).
+    ``domain`` (2, 3): the box the neighbour grid is clipped to (:func:`build_neighbours`);
+    ``pbox`` (2, 3): the periodic box (module doc): positions are wrapped after every drift.
     scratch: (5, N, 3) work space. hA (current), hB, hC: the per-pair history tables
     (>= P, 3; :func:`contact_forces`), whA, whB, whC the sphere-wall ones (N, W, 3). Returns
     (start, idx, hA, hB, hC, whA, whB, whC): the (possibly rebuilt) neighbour list and the
@@ -670,6 +805,7 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
     ``stats_i[S_NONFINITE]`` set."""
     n = x.shape[0]
     rot = flags[F_ROT] != 0
+    periodic = is_periodic(pbox)
     f = scratch[0]
     tq = scratch[1]
     x0 = scratch[2]
@@ -690,10 +826,12 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
                 if rot:
                     for k in range(3):
                         w[i, k] += half * tq[i, k] * inv_inertia[i]
+            if periodic:
+                wrap_positions(x, pbox)
             if rot:
                 _rotate_orientation(q, w, dt)
             ok, nbr_start, nbr_idx, cur, mid, tmp = _refresh_neighbours(
-                x, x_ref, limit2, radius, skin, domain, flags, nbr_start, nbr_idx, stats_i, cur, mid, tmp, False)
+                x, x_ref, limit2, radius, skin, domain, flags, nbr_start, nbr_idx, stats_i, cur, mid, tmp, False, pbox)
             if not ok:
                 return nbr_start, nbr_idx, cur, tmp, mid, cur_w, tmp_w, mid_w
             # velocities at t_{n+1} predicted with the old forces, for the dampers (normal and
@@ -714,7 +852,8 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
                         w0[i, k] = w[i, k] + half * tq[i, k] * inv_inertia[i] if rot else w[i, k]
                 vf, wf = v0, w0
             contact_forces(x, vf, wf, v, w, split, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m,
-                           props, flags, cur, cur, tmp, cur_w, cur_w, tmp_w, 1.0, 1.0, dt, fc, tc, stats_i, stats_f)
+                           props, flags, cur, cur, tmp, cur_w, cur_w, tmp_w, 1.0, 1.0, dt, fc, tc, stats_i, stats_f,
+                           pbox)
             cur, tmp = tmp, cur
             cur_w, tmp_w = tmp_w, cur_w
             _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats_i)
@@ -730,7 +869,8 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
     else:
         for s in range(nsteps):
             contact_forces(x, v, w, v, w, False, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m,
-                           props, flags, cur, cur, mid, cur_w, cur_w, mid_w, 0.0, 0.5, dt, fc, tc, stats_i, stats_f)
+                           props, flags, cur, cur, mid, cur_w, cur_w, mid_w, 0.0, 0.5, dt, fc, tc, stats_i, stats_f,
+                           pbox)
             _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats_i)
             for i in range(n):
                 for k in range(3):
@@ -742,12 +882,15 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
                 if rot:
                     for k in range(3):
                         w[i, k] += half * tq[i, k] * inv_inertia[i]
+            if periodic:
+                wrap_positions(x, pbox)
             ok, nbr_start, nbr_idx, cur, mid, tmp = _refresh_neighbours(
-                x, x_ref, limit2, radius, skin, domain, flags, nbr_start, nbr_idx, stats_i, cur, mid, tmp, True)
+                x, x_ref, limit2, radius, skin, domain, flags, nbr_start, nbr_idx, stats_i, cur, mid, tmp, True, pbox)
             if not ok:
                 return nbr_start, nbr_idx, cur, tmp, mid, cur_w, tmp_w, mid_w
             contact_forces(x, v, w, v, w, False, radius, inv_mass, mat, nbr_start, nbr_idx, wall_p, wall_n, wall_m,
-                           props, flags, mid, cur, tmp, mid_w, cur_w, tmp_w, 0.0, 1.0, dt, fc, tc, stats_i, stats_f)
+                           props, flags, mid, cur, tmp, mid_w, cur_w, tmp_w, 0.0, 1.0, dt, fc, tc, stats_i, stats_f,
+                           pbox)
             cur, tmp = tmp, cur
             cur_w, tmp_w = tmp_w, cur_w
             _total_force(f, tq, fc, tc, f_ext, t_ext, mass, inv_mass, grav, flags, stats_i)
@@ -760,8 +903,10 @@ def advance(scheme, nsteps, dt, x, v, w, q, fc, tc, f_ext, t_ext, grav, mass, in
                 if rot:
                     for k in range(3):
                         w[i, k] = w0[i, k] + dt * tq[i, k] * inv_inertia[i]
+            if periodic:
+                wrap_positions(x, pbox)
             ok, nbr_start, nbr_idx, cur, mid, tmp = _refresh_neighbours(
-                x, x_ref, limit2, radius, skin, domain, flags, nbr_start, nbr_idx, stats_i, cur, mid, tmp, False)
+                x, x_ref, limit2, radius, skin, domain, flags, nbr_start, nbr_idx, stats_i, cur, mid, tmp, False, pbox)
             if not ok:
                 return nbr_start, nbr_idx, cur, tmp, mid, cur_w, tmp_w, mid_w
             if rot:
