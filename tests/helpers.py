@@ -48,3 +48,29 @@ def tank_scene(spheres, spacing=0.01, width=0.2, depth=0.1, height=None, effects
                      numerics={"t_end": t_end, "max_closing_speed": 1.0})
     raw.update(copy.deepcopy(extra))
     return raw
+
+
+PERIODIC_MAT = {"m": {"E": 1e8, "nu": 0.3, "density": 2500.0, "restitution": 0.5, "friction": 0.4}}
+PERIODIC_LO, PERIODIC_HI = [-0.1, -0.1, -0.1], [0.1, 0.1, 0.1]
+
+
+def oblique_pair(centre, integrator="verlet", effects=("hertz", "damping", "tangential_friction", "rotation"),
+                 **dem):
+    """A 3D scene periodic along x and y (the box [-0.1, 0.1]^3): two spheres (r = 1 cm)
+    about to meet obliquely around ``centre`` (wrapped into the box), one spinning; ``dem``:
+    more [dem] keys."""
+    import numpy as np
+    from coupler.scene import build_scene
+    lo, hi = np.array(PERIODIC_LO), np.array(PERIODIC_HI)
+    c = np.asarray(centre, dtype=float)
+
+    def wrap(p):
+        return np.where([True, True, False], lo + np.mod(p - lo, hi - lo), p).tolist()
+
+    a, b = c + [-0.0099, -0.003, 0.0], c + [0.0099, 0.003, 0.0]
+    raw = scene_dict(3, effects=list(effects), materials=PERIODIC_MAT,
+                     spheres=[sphere(wrap(a), [0.3, 0.05, 0.0], radius=0.01, material="m", omega=[0.0, 0.0, 5.0]),
+                              sphere(wrap(b), [-0.3, 0.0, 0.01], radius=0.01, material="m")],
+                     domain={"lo": PERIODIC_LO, "hi": PERIODIC_HI, "periodic": ["x", "y"]},
+                     dem={"integrator": integrator, **dem})
+    return build_scene(raw)

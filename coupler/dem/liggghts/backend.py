@@ -23,10 +23,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ...scene import Scene, SceneError
-from ..backend import ContactStats, DEMBackend, SphereState, check_advance
+from ...scene.packs import close_pairs
+from ..backend import ContactStats, DEMBackend, SphereState, check_advance, minimum_image, periodic_box, wrap_into_box
 from ..native.kernels import P_ESTAR, P_C
 from ..properties import inertia_factor, law_code, pair_table
 from ..restitution import LAW_HERTZ
@@ -59,6 +59,14 @@ class LiggghtsDEM(DEMBackend):
             comm = MPI.COMM_WORLD
         self.comm = comm
         self.rank = comm.Get_rank()
+        if any(scene.periodic) and comm.Get_size() > 1:
+            # **[choice]** one process: under MPI the periodic spheres are not checked yet (the
+            # fluid is refused there too, sph/parallel.py)
+            raise SceneError([("domain.periodic", "periodic axes with the liggghts backend run in one process "
+                                                  "(not yet under mpirun): run without mpirun, or --dem native")],
+                             source=f"{scene.source} (liggghts backend)")
+        #: the periodic box (coupler.dem.backend.periodic_box): positions are read back wrapped into it
+        self.pbox = periodic_box(scene)
         failed = None
         if self.rank == 0:  # LIGGGHTS' read_data opens the file on rank 0 only
             try:
@@ -166,10 +174,15 @@ class LiggghtsDEM(DEMBackend):
 
     def state(self) -> SphereState:
         """The sphere state by id on every rank: collective (one MPI_Allreduce) when fresh,
-        then cached until the next ``advance`` or ``restore_state``."""
+        then cached until the next ``advance`` or ``restore_state``. Positions are wrapped
+        into the box along the periodic axes (LIGGGHTS' own may lie up to skin/2 beyond a
+        face; its image flags, :meth:`Liggghts.local_images`, count the wraps)."""
         if self._state is None:
             got = self.engine.gather_by_id([("x", 3), ("v", 3), ("omega", 3), ("f", 3)], self.count)
-            self._state = SphereState(time=self._time, ids=np.arange(1, self.count + 1), position=got["x"],
+            x = got["x"]
+            if any(self.scene.periodic):  # LIGGGHTS wraps at its re-neighbouring only (deck's module doc)
+                x = wrap_into_box(x, self.pbox)
+            self._state = SphereState(time=self._time, ids=np.arange(1, self.count + 1), position=x,
                                       velocity=got["v"], omega=got["omega"], force=got["f"],
                                       radius=self.radius.copy(), mass=self.mass.copy(), inertia=self.inertia.copy())
         return self._state
@@ -181,14 +194,15 @@ class LiggghtsDEM(DEMBackend):
         st = self.state()
         s = self.scene
         x, r = st.position, st.radius
-        pairs = cKDTree(x).query_pairs(2 * float(r.max()), output_type="ndarray") if self.count > 1 else np.zeros((0, 2), int)
+        pairs = (close_pairs(x, 2 * float(r.max()), self.pbox) if self.count > 1 else np.zeros((0, 2), int))
         i, j = (pairs[:, 0], pairs[:, 1]) if len(pairs) else (np.zeros(0, int), np.zeros(0, int))
-        d = np.linalg.norm(x[i] - x[j], axis=1)
+        sep = minimum_image(x[i] - x[j], self.pbox)
+        d = np.linalg.norm(sep, axis=1)
         delta = r[i] + r[j] - d
         inside = delta > 0
         i, j, delta, d = i[inside], j[inside], delta[inside], d[inside]
         R_star = r[i] * r[j] / (r[i] + r[j])
-        e = (x[i] - x[j]) / d[:, None] if len(d) else np.zeros((0, 3))
+        e = sep[inside] / d[:, None] if len(d) else np.zeros((0, 3))
         closing = -np.sum((st.velocity[i] - st.velocity[j]) * e, axis=1)
         mat = s.spheres.material
         if law_code(s) == LAW_HERTZ:

@@ -22,7 +22,11 @@ Mapping of the project's physics onto LIGGGHTS 3.8:
   nve/sphere`` gives disks 1/2 m r^2 (measured by spin-up, and so in its source; the
   project's notes had guessed 2/5), the native default;
 - the box is shrink-wrapped with the domain as its minimum (``boundary m``), so no sphere
-  is ever lost (a lost atom would break the id order);
+  is ever lost (a lost atom would break the id order); a periodic axis (``domain.periodic``)
+  is ``boundary p`` with the domain's own faces: LIGGGHTS wraps a sphere that crosses one at
+  its next re-neighbouring (``Domain::pbc``, its image flag counting the wraps), so between
+  re-neighbourings a centre may lie up to skin/2 beyond a face; the backend wraps what it
+  reads (:meth:`~coupler.dem.liggghts.backend.LiggghtsDEM.state`);
 - the spheres (ids 1..N in scene order, type, diameter, density, position, velocity, spin)
   come from one data file read by ``read_data`` (:func:`write_data`): O(N) where one
   ``create_atoms`` plus one ``set atom`` per sphere was O(N^2) (``set atom i`` scans every
@@ -118,16 +122,24 @@ def problems(scene: Scene) -> list[tuple[str, str]]:
 
 
 def box(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """LIGGGHTS' box (m): the domain grown by the largest radius (3D); in 2D the thin
-    periodic z slab [-2 r_max, 2 r_max]. Shrink-wrapped, it never gets smaller."""
+    """LIGGGHTS' box (m): the domain grown by the largest radius (3D) on the axes that are
+    not periodic (the periodic ones keep the domain's faces); in 2D the thin periodic z slab
+    [-2 r_max, 2 r_max]. Shrink-wrapped, it never gets smaller."""
     dim = scene.dimension
     rmax = float(scene.spheres.radius.max())
     lo, hi = scene.lo.astype(float).copy(), scene.hi.astype(float).copy()
-    lo[:dim] -= rmax
-    hi[:dim] += rmax
+    grow = np.where(np.asarray(scene.periodic[:dim], dtype=bool), 0.0, rmax)  # a periodic axis: the domain itself
+    lo[:dim] -= grow
+    hi[:dim] += grow
     if dim == 2:
         lo[2], hi[2] = -2 * rmax, 2 * rmax
     return lo, hi
+
+
+def boundary_style(scene: Scene) -> str:
+    """LIGGGHTS' ``boundary`` per axis: ``p`` on the periodic axes (and z in 2D, the thin
+    slab), ``m`` (shrink-wrapped with a minimum) elsewhere."""
+    return " ".join("p" if (scene.periodic[k] or (k == 2 and scene.dimension == 2)) else "m" for k in range(3))
 
 
 def _ntypes(scene: Scene) -> int:
@@ -145,13 +157,14 @@ def sphere_problems(scene: Scene) -> list[tuple[str, str]]:
         out.append(("spheres", "the liggghts backend needs at least one sphere"))
         return out
     lo, hi = box(scene)
+    periodic = np.array(scene.periodic, dtype=bool)  # [lo, hi) along a periodic axis
     dens = np.array([scene.materials[a].density for a in s.material], dtype=float)
     checks = [
         (~np.isfinite(s.position).all(axis=1) | ~np.isfinite(s.velocity).all(axis=1)
          | ~np.isfinite(s.omega).all(axis=1), "position, velocity and spin must be finite"),
         (~(np.isfinite(s.radius) & (s.radius > 0)), "the radius must be positive and finite"),
         (~(np.isfinite(dens) & (dens > 0)), "the density of its material must be positive and finite"),
-        (~((s.position > lo) & (s.position < hi)).all(axis=1),
+        (~(((s.position > lo) | (periodic & (s.position >= lo))) & (s.position < hi)).all(axis=1),
          f"the centre must lie inside LIGGGHTS' box [{lo.tolist()}, {hi.tolist()}] (m)"),
     ]
     for bad, why in checks:
@@ -236,7 +249,7 @@ def commands(scene: Scene, dt: float, data_path: Path) -> list[tuple[str, str]]:
             if line and not line.startswith("#"):
                 cmds.append((line, key))
 
-    add(template("box.in").substitute(dimension=dim, boundary="m m m" if dim == 3 else "m m p",
+    add(template("box.in").substitute(dimension=dim, boundary=boundary_style(scene),
                                       data=_quoted(data_path), skin=_fmt(skin)), "domain")
     cmds = [(c, "spheres" if c.startswith("read_data") else k) for c, k in cmds]  # the data file holds them
     E = [mat.E for mat in mats if mat.E is not None]

@@ -128,6 +128,20 @@ class Liggghts:
             p = self.lib.lammps_extract_atom(self.handle, b"id")
         return np.subtract(_view(p, (n,), "<i4"), 1, dtype=np.int64)
 
+    def local_images(self, n: int | None = None) -> np.ndarray:
+        """Image flags (nlocal, 3) of this rank's atoms, in local order: how many periods each
+        has been wrapped by along x, y, z since the start (LIGGGHTS 3.8 packs them into one
+        32-bit int per atom, 10 bits an axis with an offset of 512: ``IMGMAX``, ``IMGBITS``
+        of its lmptype.h); the unwrapped position is ``x + image * period``."""
+        n = self.nlocal() if n is None else n
+        if n == 0:
+            return np.zeros((0, 3), dtype=np.int64)
+        p = self.lib.lammps_extract_atom(self.handle, b"image")
+        if not p:
+            raise RuntimeError("LIGGGHTS has no per-atom array 'image'")
+        packed = _view(p, (n,), "<i4").astype(np.int64)
+        return np.stack([(packed & 1023) - 512, ((packed >> 10) & 1023) - 512, (packed >> 20) - 512], axis=1)
+
     def local_scalars(self, name: str, n: int | None = None) -> np.ndarray:
         """View (nlocal,) of a per-atom double* array (radius in m, rmass in kg, density in
         kg/m^3); ``n``: nlocal if known."""

@@ -15,27 +15,9 @@ from coupler.dem import make_backend
 from coupler.dem.backend import minimum_image, periodic_box
 from coupler.dem.native import kernels as K
 from coupler.scene import build_scene
-from helpers import scene_dict, sphere
+from helpers import PERIODIC_HI, PERIODIC_LO, PERIODIC_MAT, oblique_pair, scene_dict, sphere
 
-MAT = {"m": {"E": 1e8, "nu": 0.3, "density": 2500.0, "restitution": 0.5, "friction": 0.4}}
-LO, HI = np.array([-0.1, -0.1, -0.1]), np.array([0.1, 0.1, 0.1])
-PERIODIC_XY = np.array([1.0, 1.0, 0.0])
-
-
-def _wrap_xy(p):
-    return np.where(PERIODIC_XY > 0, LO + np.mod(p - LO, HI - LO), p)
-
-
-def oblique_pair(centre, integrator="verlet", effects=("hertz", "damping", "tangential_friction", "rotation")):
-    """Two spheres (r = 1 cm) about to meet obliquely around ``centre``, one spinning."""
-    c = np.asarray(centre, dtype=float)
-    a, b = c + [-0.0099, -0.003, 0.0], c + [0.0099, 0.003, 0.0]
-    raw = scene_dict(3, effects=list(effects), materials=MAT,
-                     spheres=[sphere(_wrap_xy(a), [0.3, 0.05, 0.0], radius=0.01, material="m", omega=[0.0, 0.0, 5.0]),
-                              sphere(_wrap_xy(b), [-0.3, 0.0, 0.01], radius=0.01, material="m")],
-                     domain={"lo": LO.tolist(), "hi": HI.tolist(), "periodic": ["x", "y"]},
-                     dem={"integrator": integrator})
-    return build_scene(raw)
+LO, HI = np.array(PERIODIC_LO), np.array(PERIODIC_HI)
 
 
 @pytest.mark.parametrize("integrator", ["verlet", "predictor_corrector"])
@@ -61,7 +43,7 @@ def test_contact_across_the_seam_is_the_contact_in_the_middle(integrator):
 
 
 def test_a_sphere_crossing_the_seam_keeps_its_momentum():
-    raw = scene_dict(3, effects=["hertz", "rotation"], materials=MAT,
+    raw = scene_dict(3, effects=["hertz", "rotation"], materials=PERIODIC_MAT,
                      spheres=[sphere([0.095, 0.0, 0.0], [2.0, -0.5, 0.0], radius=0.01, material="m",
                                      omega=[0.0, 0.0, 3.0])],
                      domain={"lo": LO.tolist(), "hi": HI.tolist(), "periodic": ["x"]})
