@@ -69,39 +69,6 @@ def check_advance(span: float, substeps: int) -> float:
     return span / substeps
 
 
-def periodic_box(scene=None, lo=None, hi=None, periodic=None) -> np.ndarray:
-    """The periodic box (2, 3) of a scene's ``domain.periodic`` (or of the box [lo, hi] (m)
-    with the periodic axes ``periodic``): row 0 the box's lower corner (m), row 1 the period
-    per axis (m; 0 where the axis is not periodic). Both backends keep sphere centres in
-    [lo, lo + period) along the periodic axes."""
-    if scene is not None:
-        lo, hi, periodic = scene.lo, scene.hi, scene.periodic
-    out = np.zeros((2, 3))
-    out[0] = np.asarray(lo, dtype=float)
-    out[1] = np.where(np.asarray(periodic, dtype=bool), np.asarray(hi, dtype=float) - out[0], 0.0)
-    return out
-
-
-def wrap_into_box(x: np.ndarray, pbox: np.ndarray) -> np.ndarray:
-    """Positions (N, 3) (m) put into [lo, lo + period) along the periodic axes of ``pbox``
-    (:func:`periodic_box`), a new array; the other axes untouched."""
-    x = np.array(x, dtype=float)
-    for k in np.flatnonzero(pbox[1] > 0.0):
-        lo, period = pbox[0, k], pbox[1, k]
-        y = lo + np.mod(x[:, k] - lo, period)
-        x[:, k] = np.where(y >= lo + period, lo, y)  # np.mod can round up to the period itself
-    return x
-
-
-def minimum_image(d: np.ndarray, pbox: np.ndarray) -> np.ndarray:
-    """Separations (..., 3) (m) replaced by their minimum images along the periodic axes of
-    ``pbox`` (:func:`periodic_box`), a new array."""
-    d = np.array(d, dtype=float)
-    for k in np.flatnonzero(pbox[1] > 0.0):
-        d[..., k] -= pbox[1, k] * np.floor(d[..., k] / pbox[1, k] + 0.5)
-    return d
-
-
 class DEMBackend(ABC):
     """One DEM engine behind the interface the coupler drives (see module doc)."""
 

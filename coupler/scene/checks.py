@@ -100,7 +100,7 @@ def spin_needs_rotation(scene: Scene) -> list[tuple[str, str]]:
 def initial_overlaps(scene: Scene, tolerance: float) -> list[tuple[str, str]]:
     """No two spheres overlap by more than ``tolerance`` x the smaller radius at t = 0."""
     s = scene.spheres
-    from ..dem.backend import periodic_box
+    from ..periodic import periodic_box
     found = find_overlaps(s.position, s.radius, tolerance, periodic_box(scene) if any(scene.periodic) else None)
     problems = [(s.labels[i], f"overlaps {s.labels[j]} by {o:.3g} m at t = 0 (tolerance {tolerance:g} x radius)")
                 for i, j, o in found[:10]]

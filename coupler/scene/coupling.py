@@ -29,7 +29,7 @@ def carve_spheres(fluid: Fluid, spheres: Spheres, pbox: np.ndarray | None = None
     straddling the seam carves the fluid on both sides)."""
     if spheres.count == 0:
         return fluid
-    from ..dem.backend import minimum_image
+    from ..periodic import minimum_image
     keep = np.ones(fluid.count, dtype=bool)
     for c, r in zip(spheres.position, spheres.radius):
         d = fluid.position - c

@@ -446,7 +446,7 @@ def build_scene(raw: dict, source: str = "scene") -> Scene:
     fluid = _build_fluid(spec, dim, np.where(periodic, 0.0, gravity), plan.has("gravity"), problems, periodic)
     coupling = None
     if fluid is not None and spheres.count:
-        from ..dem.backend import periodic_box
+        from ..periodic import periodic_box
         fluid = carve_spheres(fluid, spheres, periodic_box(lo=lo, hi=hi, periodic=periodic) if any(periodic) else None)
     if not problems:
         coupling = build_coupling(spec, plan.effects, dim, gravity, fluid, spheres, problems)

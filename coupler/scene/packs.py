@@ -115,7 +115,7 @@ def find_overlaps(position: np.ndarray, radius: np.ndarray, tolerance: float,
     i, j = pairs[:, 0], pairs[:, 1]
     d = position[i] - position[j]
     if pbox is not None:
-        from ..dem.backend import minimum_image
+        from ..periodic import minimum_image
         d = minimum_image(d, pbox)
     dist = np.linalg.norm(d, axis=1)
     overlap = radius[i] + radius[j] - dist

@@ -26,7 +26,8 @@ import numpy as np
 
 from ...scene import Scene, SceneError
 from ...scene.packs import close_pairs
-from ..backend import ContactStats, DEMBackend, SphereState, check_advance, minimum_image, periodic_box, wrap_into_box
+from ...periodic import minimum_image, periodic_box, wrap_into_box
+from ..backend import ContactStats, DEMBackend, SphereState, check_advance
 from ..native.kernels import P_ESTAR, P_C
 from ..properties import inertia_factor, law_code, pair_table
 from ..restitution import LAW_HERTZ

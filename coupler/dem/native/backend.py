@@ -6,7 +6,8 @@ import numpy as np
 from sph.cells import domain_box
 
 from ...scene import Scene
-from ..backend import ContactStats, DEMBackend, SphereState, check_advance, periodic_box, wrap_into_box
+from ...periodic import periodic_box, wrap_into_box
+from ..backend import ContactStats, DEMBackend, SphereState, check_advance
 from ..properties import inertia_factor, law_code, pair_table, sphere_mass, wall_material_index
 from . import kernels as K
 

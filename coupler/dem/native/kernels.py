@@ -37,10 +37,10 @@ the history of the step's start ("base") and, for the force, a "read" table, and
 fresh "out" table that holds exactly the current contacts.
 
 Periodic axes (``domain.periodic``): ``pbox`` (2, 3) holds the box's lower corner and, per
-axis, the period (m; 0 on an axis that is not periodic). Positions are wrapped into
-``[lo, lo + L)`` after every drift (:func:`wrap_positions`); a pair's separation is its
-minimum image (:func:`_min_image`), so a contact across the seam is the same contact as one
-in the middle of the box; the neighbour list finds such pairs through images of the spheres
+axis, the period (m; 0 on an axis that is not periodic; :mod:`coupler.periodic`). Positions
+are wrapped into ``[lo, lo + L)`` after every drift (``wrap_positions``); a pair's
+separation is its minimum image (``min_image``), so a contact across the seam is the same
+contact as one in the middle of the box; the neighbour list finds such pairs through images of the spheres
 near the faces (:func:`neighbours`) and stores them by partner id like any other pair, so
 the contact history survives both the wrap and a rebuild. The scene checks keep every
 period above ``2 (2 r_max + skin)`` (coupler.scene.checks.periodic_consistent): a pair then
@@ -53,6 +53,7 @@ import math
 import numpy as np
 
 from ..._numba import jit
+from ...periodic import count_images, fill_images, is_periodic, min_image, wrap_positions
 from sph.cells import cell_grid, cell_index
 
 def max_contacts(radius_ratio: float, dim: int, n: int) -> int:
@@ -87,40 +88,6 @@ N_STATS_F = 5
 
 
 @jit
-def is_periodic(pbox):
-    """Whether any axis of ``pbox`` (module doc) is periodic."""
-    return pbox[1, 0] > 0.0 or pbox[1, 1] > 0.0 or pbox[1, 2] > 0.0
-
-
-@jit
-def _min_image(dx, dy, dz, pbox):
-    """The minimum image of the separation (dx, dy, dz) (m) along the periodic axes."""
-    if pbox[1, 0] > 0.0:
-        dx -= pbox[1, 0] * math.floor(dx / pbox[1, 0] + 0.5)
-    if pbox[1, 1] > 0.0:
-        dy -= pbox[1, 1] * math.floor(dy / pbox[1, 1] + 0.5)
-    if pbox[1, 2] > 0.0:
-        dz -= pbox[1, 2] * math.floor(dz / pbox[1, 2] + 0.5)
-    return dx, dy, dz
-
-
-@jit
-def wrap_positions(x, pbox):
-    """Put every position back into [lo, lo + L) along the periodic axes of ``pbox`` (in
-    place; a coordinate that round-off leaves at lo + L becomes lo)."""
-    for k in range(3):
-        period = pbox[1, k]
-        if period <= 0.0:
-            continue
-        lo = pbox[0, k]
-        for i in range(x.shape[0]):
-            f = x[i, k] - lo
-            if f < 0.0 or f >= period:
-                y = x[i, k] - period * math.floor(f / period)
-                x[i, k] = lo if y >= lo + period or y < lo else y
-
-
-@jit
 def neighbours(x, radius, skin, dim, domain, pbox):
     """:func:`build_neighbours` with the periodic axes of ``pbox`` (module doc): the same
     half list (CSR, row min(i, j)), where a pair may be a pair of minimum images.
@@ -133,49 +100,22 @@ def neighbours(x, radius, skin, dim, domain, pbox):
     images is dropped (its spheres meet directly), a pair (i, image of j) is kept as (i, j)
     when i < j, else dropped (the same pair is (j, image of i): both images exist, since a
     pair within m of each other across a face lies within m of it on both sides). Positions
-    must lie in the box (:func:`wrap_positions`) and the periods exceed 2 m (so no pair is
-    found twice). Returns (start (N+1,), idx (P,))."""
+    must lie in the box (:func:`coupler.periodic.wrap_positions`) and the periods exceed 2 m
+    (so no pair is found twice). Returns (start (N+1,), idx (P,))."""
     if not is_periodic(pbox):
         return build_neighbours(x, radius, skin, dim, domain)
     n = x.shape[0]
     if n == 0:
         return build_neighbours(x, radius, skin, dim, domain)
     margin = 2.0 * radius.max() + skin
-    # per sphere and axis: -1 near the upper face (image at x - L), +1 near the lower (x + L), 0
-    side = np.zeros((n, 3), dtype=np.int64)
-    m = 0
-    for i in range(n):
-        count = 1
-        for k in range(3):
-            if pbox[1, k] > 0.0:
-                if x[i, k] < pbox[0, k] + margin:
-                    side[i, k] = 1
-                elif x[i, k] >= pbox[0, k] + pbox[1, k] - margin:
-                    side[i, k] = -1
-            if side[i, k] != 0:
-                count *= 2
-        m += count - 1
+    margins = np.full(n, margin)
+    m = count_images(x, margins, pbox)
     xa = np.empty((n + m, 3))
-    ra = np.empty(n + m)
     orig = np.empty(n + m, dtype=np.int64)
-    for i in range(n):
-        xa[i, 0], xa[i, 1], xa[i, 2] = x[i, 0], x[i, 1], x[i, 2]
-        ra[i] = radius[i]
-        orig[i] = i
-    q = n
-    for i in range(n):
-        for combo in range(1, 8):  # bit k: shifted along axis k
-            ok = True
-            for k in range(3):
-                if (combo >> k) & 1 and side[i, k] == 0:
-                    ok = False
-            if not ok:
-                continue
-            for k in range(3):
-                xa[q, k] = x[i, k] + (side[i, k] * pbox[1, k] if (combo >> k) & 1 else 0.0)
-            ra[q] = radius[i]
-            orig[q] = i
-            q += 1
+    fill_images(x, margins, pbox, xa, orig)
+    ra = np.empty(n + m)
+    for q in range(n + m):
+        ra[q] = radius[orig[q]]
     dom = domain.copy()
     for k in range(3):
         if pbox[1, k] > 0.0:
@@ -483,7 +423,7 @@ def contact_forces(x, v, w, vs, ws, split, radius, inv_mass, mat, nbr_start, nbr
             dy = x[i, 1] - x[j, 1]
             dz = x[i, 2] - x[j, 2]
             if periodic:
-                dx, dy, dz = _min_image(dx, dy, dz, pbox)
+                dx, dy, dz = min_image(dx, dy, dz, pbox)
             rsum = radius[i] + radius[j]
             d2 = dx * dx + dy * dy + dz * dz
             if d2 >= rsum * rsum:
@@ -686,7 +626,7 @@ def _rebuild_state(x, x_ref, limit2, pbox):
     for i in range(x.shape[0]):
         dx, dy, dz = x[i, 0] - x_ref[i, 0], x[i, 1] - x_ref[i, 1], x[i, 2] - x_ref[i, 2]
         if periodic:
-            dx, dy, dz = _min_image(dx, dy, dz, pbox)
+            dx, dy, dz = min_image(dx, dy, dz, pbox)
         d = dx * dx + dy * dy + dz * dz
         if not d < math.inf:  # inf or nan
             return 2

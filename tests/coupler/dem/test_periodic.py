@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from coupler.dem import make_backend
-from coupler.dem.backend import minimum_image, periodic_box
+from coupler.periodic import minimum_image, periodic_box
 from coupler.dem.native import kernels as K
 from coupler.scene import build_scene
 from helpers import PERIODIC_HI, PERIODIC_LO, PERIODIC_MAT, oblique_pair, scene_dict, sphere

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from coupler.dem import make_backend
-from coupler.dem.backend import minimum_image, periodic_box
+from coupler.periodic import minimum_image, periodic_box
 from coupler.dem.liggghts import deck
 from coupler.dem.liggghts.library import available
 from coupler.scene import SceneError, build_scene
