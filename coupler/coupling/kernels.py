@@ -419,7 +419,7 @@ def boundary_kinematics(centre, v_s, w_s, bsphere, offset, bpos, bvel):
 
 @jit_par
 def boundary_state(x, v, rho, p, n_all, order, start, nc, lo, size, centre, v_s, w_s, a_s, bsphere, offset, grav,
-                   par, flags, vtable, cw, bpos, bvel, bstate):
+                   par, flags, vtable, cw, bpos, bvel, bstate, family, nb0, bsum):
     """Step 1 of :func:`boundary_pass`, for every boundary particle k in parallel: its
     position and rigid velocity (bpos, bvel, as :func:`boundary_kinematics`), and from
     Shepard sums over the fluid within 2h (own and halo, not wall ghosts; W = ``cw`` times
@@ -434,7 +434,13 @@ def boundary_state(x, v, rho, p, n_all, order, start, nc, lo, size, centre, v_s,
     - density: the inverse Tait law of p_b;
     - the viscous term's wall velocity ``2 u_b - u~`` (no-slip, ``u~ = sum_f u_f W / sum_f W``)
       or 0 (free slip, unused);
-    - BS_OK 0 when no fluid is in reach (the particle is then skipped)."""
+    - BS_OK 0 when no fluid is in reach (the particle is then skipped).
+
+    Periodic images (:mod:`coupler.coupling.images`): particles nb0.. are images of the
+    particles ``family[k]`` (< nb0); the Shepard sums (kept in ``bsum`` (K, 6)) of each
+    particle and its images are added (in order, serially) before the state is formed, and
+    every image gets its particle's state: the fluid within 2h of a particle near a periodic
+    face lies partly on the far side, where its image finds it. Without images nb0 = K."""
     ndim = 3 if flags[B_DIM] == 3 else 2
     h = par[P_H]
     h4 = 4.0 * h * h
@@ -478,6 +484,19 @@ def boundary_state(x, v, rho, p, n_all, order, start, nc, lo, size, centre, v_s,
                     swu += v[a, 0] * wab
                     swv += v[a, 1] * wab
                     sww += v[a, 2] * wab
+        bsum[k, 0], bsum[k, 1], bsum[k, 2], bsum[k, 3], bsum[k, 4], bsum[k, 5] = sw, swp, swr, swu, swv, sww
+    nb = bsphere.shape[0]
+    for k in range(nb0, nb):  # images: their sums onto their particle's, then the total back
+        f = family[k]
+        for c in range(6):
+            bsum[f, c] += bsum[k, c]
+    for k in range(nb0, nb):
+        f = family[k]
+        for c in range(6):
+            bsum[k, c] = bsum[f, c]
+    for k in prange(nb):
+        sw, swp, swr, swu, swv, sww = bsum[k, 0], bsum[k, 1], bsum[k, 2], bsum[k, 3], bsum[k, 4], bsum[k, 5]
+        ubx, uby, ubz = bvel[k, 0], bvel[k, 1], bvel[k, 2]
         if sw <= 0.0:
             for c in range(N_BS):
                 bstate[k, c] = 0.0

@@ -19,8 +19,10 @@ from sph.pair_terms import av_factors, diffusion_factor, table_scale, viscous_fa
 
 from ..scene import Scene
 from . import kernels as K
+from ..periodic import periodic_box
 from .bins import NCHUNK, CellBins
 from .boundary import sphere_lattices
+from .images import SphereImages, image_margin
 
 
 def rest_buoyancy(centre: np.ndarray, radius: np.ndarray, gravity: np.ndarray, surface: np.ndarray, rho0: float,
@@ -137,6 +139,13 @@ class SolidLoad:
         self.bvel = np.zeros((nb, 3))
         self.bstate = np.zeros((nb, K.N_BS))
         self.bzero = np.zeros(nb)
+        self.bsum = np.zeros((nb, 6))
+        self.bfamily = np.zeros(0, dtype=np.int64)
+        #: domain.periodic: the spheres' images across the periodic faces (coupler.coupling.images);
+        #: None without periodic axes (the passes then see the spheres alone, as before)
+        self.images = (SphereImages(periodic_box(scene), image_margin(self.radius, self.reach, fl.h))
+                       if any(scene.periodic) and n else None)
+        self._rows = None
 
     def set_spheres(self, centre: np.ndarray, velocity: np.ndarray, omega: np.ndarray,
                     accel: np.ndarray | None = None) -> None:
@@ -146,36 +155,92 @@ class SolidLoad:
         self.omega[:] = omega
         self.accel[:] = 0.0 if accel is None else accel
 
+    def _objects(self) -> dict:
+        """What the passes see: the spheres, or with periodic axes the spheres and their
+        images (:mod:`coupler.coupling.images`), with their boundary particles and the
+        buffers sized for them (rebuilt when the imaged set changes)."""
+        im = self.images
+        if im is None:
+            if self._rows is None:
+                self._rows = dict(centre=self.centre, velocity=self.velocity, omega=self.omega, accel=self.accel,
+                                  radius=self.radius, reach=self.reach, k=self.k, d0=self.d0, d_visc=self.d_visc,
+                                  bin_half=self.bin_half, force=self.force, torque=self.torque, inside=self.inside,
+                                  bsphere=self.bsphere, boffset=self.boffset, bmass=self.bmass, nb0=len(self.bmass))
+            return self._rows
+        if im.update(self.centre) or self._rows is None:
+            ns, src = im.ns, im.src
+            rows = {name: im.take(name, getattr(self, name))
+                    for name in ("radius", "reach", "k", "d0", "d_visc", "bin_half")}
+            nx = im.count
+            rows.update(force=np.zeros((nx, 3)), torque=np.zeros((nx, 3)), inside=np.zeros(nx, dtype=np.int64))
+            # boundary particles: the spheres' own, then each image's copy of its sphere's
+            parts = [np.arange(len(self.bmass), dtype=np.int64)]
+            owner = [self.bsphere]
+            for q in range(ns, nx):
+                j = int(src[q])
+                parts.append(np.arange(self.bstart[j], self.bstart[j + 1], dtype=np.int64))
+                owner.append(np.full(self.bstart[j + 1] - self.bstart[j], q, dtype=np.int64))
+            family = np.concatenate(parts)
+            rows.update(bsphere=np.concatenate(owner), boffset=np.ascontiguousarray(self.boffset[family]),
+                        bmass=np.ascontiguousarray(self.bmass[family]), nb0=len(self.bmass))
+            self.bfamily = family
+            nb = len(family)
+            self.bpos, self.bvel = np.zeros((nb, 3)), np.zeros((nb, 3))
+            self.bstate, self.bsum, self.bzero = np.zeros((nb, K.N_BS)), np.zeros((nb, 6)), np.zeros(nb)
+            if self.fbuf.shape[1] < nx:
+                self.fbuf = np.zeros((NCHUNK, nx, 6))
+                self.ibuf = np.zeros((NCHUNK, nx), dtype=np.int64)
+                self.ibuf_none = np.zeros((0, nx), dtype=np.int64)
+            self._rows = rows
+        rows = self._rows
+        rows.update(centre=im.centre, velocity=im.take("", self.velocity), omega=im.take("", self.omega),
+                    accel=im.take("", self.accel))
+        return rows
+
+    def _fold(self, o: dict) -> None:
+        """With images: what each took from the fluid added to its sphere (force, torque,
+        particles inside)."""
+        im = self.images
+        if im is None:
+            return
+        self.force[:] = im.fold(o["force"])
+        self.torque[:] = im.fold(o["torque"])
+        self.inside[:] = im.fold(o["inside"][:, None])[:, 0]
+
     def __call__(self, ev: Evaluation, acc: np.ndarray, drho: np.ndarray) -> None:
         """Add the sphere forces to the own particles' acc, drho; keep the load on the spheres
         and the own particles inside each (``inside``)."""
         c = ev.cells
-        ns = len(self.radius)
+        o = self._objects()
+        centre, ns = o["centre"], o["centre"].shape[0]
         dim = self.dim
         sb = self.sphere_bins
-        sb.build(self.centre, self.bin_half, ns, c.start, c.nc, c.lo, c.size, dim, near=False)
+        sb.build(centre, o["bin_half"], ns, c.start, c.nc, c.lo, c.size, dim, near=False)
         # a mode-B ghost writes to its neighbours' rates: that pass runs as one chunk
         nchunk = 1 if self.flags[K.G_GHOSTS] == K.GHOSTS_B else max(1, min(NCHUNK, sb.n_active))
         K.sphere_pass(ev.x, ev.v, ev.rho, ev.p, ev.m, ev.n_own, ev.n_all, c.order, c.start, c.nc, c.lo, c.size,
-                      self.centre, self.velocity, self.omega, self.accel, self.radius, self.reach,
-                      self.k, self.d0, self.d_visc, self.wall_p, self.wall_n, self.gravity, self.par, self.flags,
+                      centre, o["velocity"], o["omega"], o["accel"], o["radius"], o["reach"],
+                      o["k"], o["d0"], o["d_visc"], self.wall_p, self.wall_n, self.gravity, self.par, self.flags,
                       self.table, sb.head, sb.items, sb.active, sb.n_active, nchunk, acc, drho, self.fbuf, self.ibuf,
                       self.cbuf)
-        K.reduce_chunks(self.fbuf, self.ibuf, self.cbuf, nchunk, self.force, self.torque, self.inside, self.counts,
+        K.reduce_chunks(self.fbuf, self.ibuf, self.cbuf, nchunk, o["force"], o["torque"], o["inside"], self.counts,
                         False)
-        if self.boundary and len(self.bmass):
-            K.boundary_state(ev.x, ev.v, ev.rho, ev.p, ev.n_all, c.order, c.start, c.nc, c.lo, c.size, self.centre,
-                             self.velocity, self.omega, self.accel, self.bsphere, self.boffset, self.gravity, self.par,
-                             self.bflags, self.value_table, self.cw, self.bpos, self.bvel, self.bstate)
+        nb = len(o["bmass"])
+        if self.boundary and nb:
+            K.boundary_state(ev.x, ev.v, ev.rho, ev.p, ev.n_all, c.order, c.start, c.nc, c.lo, c.size, centre,
+                             o["velocity"], o["omega"], o["accel"], o["bsphere"], o["boffset"], self.gravity, self.par,
+                             self.bflags, self.value_table, self.cw, self.bpos, self.bvel, self.bstate, self.bfamily,
+                             o["nb0"], self.bsum)
             bb = self.boundary_bins
-            bb.build(self.bpos, self.bzero, len(self.bmass), c.start, c.nc, c.lo, c.size, dim, near=True)
+            bb.build(self.bpos, self.bzero, nb, c.start, c.nc, c.lo, c.size, dim, near=True)
             nchunk = max(1, min(NCHUNK, bb.n_active))
-            K.boundary_pass(ev.x, ev.v, ev.rho, ev.p, ev.m, ev.n_own, c.order, c.start, c.nc, self.centre,
-                            self.bsphere, self.bmass, self.bpos, self.bvel, self.bstate, self.par, self.bflags,
+            K.boundary_pass(ev.x, ev.v, ev.rho, ev.p, ev.m, ev.n_own, c.order, c.start, c.nc, centre,
+                            o["bsphere"], o["bmass"], self.bpos, self.bvel, self.bstate, self.par, self.bflags,
                             self.table, bb.head, bb.items, bb.active, bb.n_active, nchunk, acc, drho, self.fbuf,
                             self.cbuf)
-            K.reduce_chunks(self.fbuf, self.ibuf_none, self.cbuf, nchunk, self.force, self.torque, self.inside,
+            K.reduce_chunks(self.fbuf, self.ibuf_none, self.cbuf, nchunk, o["force"], o["torque"], o["inside"],
                             self.counts, True)
+        self._fold(o)
         self.calls += 1
 
     def add_rest_buoyancy(self) -> None:
@@ -190,13 +255,31 @@ class SolidLoad:
         if not (self.boundary and len(self.bmass)):
             return
         c = ev.cells
-        K.boundary_kinematics(self.centre, self.velocity, self.omega, self.bsphere, self.boffset, self.bpos,
+        o = self._objects()
+        nb = len(o["bmass"])
+        K.boundary_kinematics(o["centre"], o["velocity"], o["omega"], o["bsphere"], o["boffset"], self.bpos,
                               self.bvel)
         bb = self.boundary_bins
-        bb.build(self.bpos, self.bzero, len(self.bmass), c.start, c.nc, c.lo, c.size, self.dim, near=True)
+        bb.build(self.bpos, self.bzero, nb, c.start, c.nc, c.lo, c.size, self.dim, near=True)
         K.boundary_shift_pass(ev.x, ev.v, ev.n_own, c.order, c.start, c.nc, self.bpos, self.bvel,
-                              self.bmass / self.rho0, self.par[K.P_H], self.par[K.P_CG], self.table, self.value_table,
+                              o["bmass"] / self.rho0, self.par[K.P_H], self.par[K.P_CG], self.table, self.value_table,
                               w_ref, TENSILE_R, self.dim, bb.head, bb.items, bb.active, bb.n_active, gc, divr, gu)
+
+    def inside_counts(self, x: np.ndarray, n: int, cells: CellSort, centre: np.ndarray) -> np.ndarray:
+        """(S,) int64: the first n particles of x whose centre lies inside each sphere at
+        ``centre`` (S, 3) (m), through the periodic faces (images) where there are any;
+        ``cells`` the particles' cell sort."""
+        pos = np.ascontiguousarray(centre, dtype=float)
+        radius, src = self.radius, None
+        if self.images is not None:
+            self.images.update(pos)
+            pos, radius, src = self.images.centre, self.images.take("", self.radius), self.images.src
+        inside = np.zeros(pos.shape[0], dtype=np.int64)
+        K.count_inside(x, n, cells.order, cells.start, cells.nc, cells.lo, cells.size, pos, radius, self.dim, inside)
+        if src is not None:
+            inside = self.images.fold(inside[:, None])[:, 0]
+            self._rows = None  # the images now follow these centres: the passes' rows are rebuilt
+        return inside
 
     def evaluate(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray, p: np.ndarray, m: np.ndarray,
                  h: float, dim: int) -> tuple[np.ndarray, np.ndarray]:

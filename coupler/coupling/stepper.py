@@ -189,15 +189,14 @@ class CoupledStepper:
     def inside_counts(self) -> np.ndarray:
         """(S,) int64: fluid particles whose centre lies inside each sphere now (summed over
         MPI ranks; collective there). The flooding measure of the output's /coupling/inside."""
+        from sph.hooks import CellSort
         from sph.kernels import cell_sort
-        from . import kernels as K
         fl, solid = self.fluid, self.solid
         st = self.backend.state()
         inside = np.zeros(len(solid.radius), dtype=np.int64)
         if fl.n:
-            order, start, nc, lo, size = cell_sort(fl.x, fl.n, 2.0 * self.scene.fluid.h, self.scene.dimension)
-            K.count_inside(fl.x, fl.n, order, start, nc, lo, size, np.ascontiguousarray(st.position, dtype=float),
-                           solid.radius, self.scene.dimension, inside)
+            cells = CellSort(*cell_sort(fl.x, fl.n, 2.0 * self.scene.fluid.h, self.scene.dimension))
+            inside = solid.inside_counts(fl.x, fl.n, cells, st.position)
         comm = getattr(fl, "comm", None)
         if comm is not None:
             from mpi4py import MPI
