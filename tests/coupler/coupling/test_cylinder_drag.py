@@ -56,10 +56,12 @@ def test_stokes_drag_of_a_cylinder_array_matches_sangani_acrivos():
     assert K < sangani_acrivos(phi)  # the sign of the measured error
 
 
-@pytest.mark.parametrize("change,key", [("spheres.0.fixed=false", "spheres[0].fixed"),
-                                        ("spheres.0.position=[0.005, 0.05]", "spheres[0].position")])
-def test_periodic_fluid_takes_only_fixed_spheres_clear_of_the_faces(change, key):
+def test_periodic_fluid_takes_free_spheres_and_spheres_across_the_faces():
+    """Periodic fluid takes a cylinder that moves, or sits on a face (its images act across
+    it, coupler.coupling.images); one too large for the period is refused, key named."""
     from coupler.scene import SceneError
+    assert not load_scene("cylinder_array", ["spheres.0.fixed=false"]).spheres.fixed[0]
+    assert load_scene("cylinder_array", ["spheres.0.position=[0.005, 0.05]"]).spheres.position[0, 0] == 0.005
     with pytest.raises(SceneError) as info:
-        load_scene("cylinder_array", [change])
-    assert key in str(info.value)
+        load_scene("cylinder_array", ["spheres.0.radius=0.048"])
+    assert any(path == "domain.periodic" and "one image of a sphere" in why for path, why in info.value.problems)

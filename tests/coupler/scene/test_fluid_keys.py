@@ -32,7 +32,7 @@ def test_channel_builds_params_the_solver_takes():
     (["domain.hi=[1e-4, 1e-3]", "fluid.0.hi=[1e-4, 1e-3]"], "domain.periodic", "must exceed 4h"),
     (["spheres=[{material = 'g', radius = 1e-4, position = [2e-4, 5e-4]}]",
       "materials={g = {density = 2650.0}}", "effects=['gravity', 'sph', 'laminar_viscosity', 'wall_ghosts', 'mlj']"],
-     "spheres[0].fixed", "must be fixed"),  # periodic fluid takes fixed spheres only (cylinder_array)
+     "domain.periodic", "meet through one image"),  # a free sphere: the period must exceed 2 (2 r + skin)
     (["domain.wall_velocity={'y+' = [0.0, 1e-5]}"], "domain.wall_velocity.y+", "slide along itself"),
     (["domain.wall_velocity={'x+' = [0.0, 1e-5]}"], "domain.wall_velocity.x+", "no such domain wall"),
     (["sph.nu=-1.0"], "sph.nu", "greater than 0"),
@@ -41,6 +41,13 @@ def test_channel_builds_params_the_solver_takes():
 def test_refused_with_the_key(overrides, key, words):
     found = problems(CHANNEL, overrides)
     assert any(path == key and words in reason for path, reason in found), found
+
+
+def test_periodic_channel_takes_a_free_sphere_that_fits_the_period():
+    scene = load_scene(CHANNEL, ["spheres=[{material = 'g', radius = 5e-5, position = [1e-5, 5e-4]}]",
+                                 "materials={g = {density = 2650.0}}",
+                                 "effects=['gravity', 'sph', 'laminar_viscosity', 'wall_ghosts', 'mlj']"])
+    assert scene.periodic == (True, False, False) and not scene.spheres.fixed[0]  # straddling the seam at x = 0
 
 
 def test_more_walls_than_the_ghosts_can_mirror_are_refused():
