@@ -74,3 +74,31 @@ def oblique_pair(centre, integrator="verlet", effects=("hertz", "damping", "tang
                      domain={"lo": PERIODIC_LO, "hi": PERIODIC_HI, "periodic": ["x", "y"]},
                      dem={"integrator": integrator, **dem})
     return build_scene(raw)
+
+
+def random_fluid_around(solid, pos, dim, half, spacing, shift=None, wrap=None, seed=7):
+    """The state of the fluid-solid pass tests (tests/coupler/coupling): random sphere
+    motion (0.2 m/s, 5 rad/s) set on ``solid`` at ``pos`` (S, 3), and a jittered lattice of
+    ``spacing`` over [-half, half]^d (particles inside, near and far from the spheres; moved
+    by ``shift`` and put back by ``wrap(x)`` when given) with random velocity, density and
+    pressure: (x, v, rho, p, m)."""
+    import numpy as np
+    rng = np.random.default_rng(seed)
+    n_s = len(pos)
+    vel = rng.normal(0.0, 0.2, (n_s, 3))
+    omega = rng.normal(0.0, 5.0, (n_s, 3))
+    if dim == 2:
+        vel[:, 2] = 0.0
+        omega[:, :2] = 0.0
+    solid.set_spheres(pos, vel, omega)
+    axes = [np.arange(-half + 0.5 * spacing, half, spacing)] * dim
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
+    x = np.zeros((len(grid), 3))
+    x[:, :dim] = grid + rng.uniform(-0.3 * spacing, 0.3 * spacing, grid.shape)
+    if shift is not None:
+        x = wrap(x + shift)
+    n = len(x)
+    v = np.zeros((n, 3))
+    v[:, :dim] = rng.normal(0.0, 0.1, (n, dim))
+    rho = 1000.0 + rng.uniform(-5.0, 5.0, n)
+    return x, v, rho, 50.0 * (rho - 1000.0), np.full(n, 1000.0 * spacing ** dim)

@@ -6,7 +6,7 @@ import numba
 import numpy as np
 import pytest
 
-from helpers import scene_dict, sphere
+from helpers import random_fluid_around, scene_dict, sphere
 
 from coupler.coupling import kernels as K
 from coupler.coupling.bins import CellBins
@@ -38,26 +38,8 @@ def make(dim, effects, count):
                      coupling={"k": 0.5, "friction_mu": 0.4 / S ** (dim - 1), "friction_slope": 10.0})
     scene = build_scene(raw)
     solid = SolidLoad(scene, rad)
-    rng = np.random.default_rng(7)
-    n_s = len(rad)
-    vel = rng.normal(0.0, 0.2, (n_s, 3))
-    omega = rng.normal(0.0, 5.0, (n_s, 3))
-    if dim == 2:
-        vel[:, 2] = 0.0
-        omega[:, :2] = 0.0
-    solid.set_spheres(pos, vel, omega)
     # a jittered lattice over the whole box: particles inside, near and far from the spheres
-    axes = [np.arange(-L + 0.5 * S, L, S)] * dim
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
-    x = np.zeros((len(grid), 3))
-    x[:, :dim] = grid + rng.uniform(-0.3 * S, 0.3 * S, grid.shape)
-    n = len(x)
-    v = np.zeros((n, 3))
-    v[:, :dim] = rng.normal(0.0, 0.1, (n, dim))
-    rho = 1000.0 + rng.uniform(-5.0, 5.0, n)
-    p = 50.0 * (rho - 1000.0)
-    m = np.full(n, 1000.0 * S ** dim)
-    return scene, solid, (x, v, rho, p, m)
+    return scene, solid, random_fluid_around(solid, pos, dim, L, S)
 
 
 def run(solid, state, dim, cell=None):

@@ -22,7 +22,7 @@ Measured (2026-12-20, one thread):
 import numpy as np
 import pytest
 
-from helpers import scene_dict, sphere, tank_scene
+from helpers import random_fluid_around, scene_dict, sphere, tank_scene
 
 from coupler.coupling.solid import SolidLoad
 from coupler.coupling.stepper import CoupledStepper
@@ -64,22 +64,8 @@ def pass_case(dim, effects, shift, images=True):
     solid = SolidLoad(scene, rad)
     if not images:
         solid.images = None
-    rng = np.random.default_rng(7)
-    vel, omega = rng.normal(0.0, 0.2, (4, 3)), rng.normal(0.0, 5.0, (4, 3))
-    if dim == 2:
-        vel[:, 2] = 0.0
-        omega[:, :2] = 0.0
-    solid.set_spheres(pos, vel, omega)
-    axes = [np.arange(-L + 0.5 * S, L, S)] * dim
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
-    x = np.zeros((len(grid), 3))
-    x[:, :dim] = grid + rng.uniform(-0.3 * S, 0.3 * S, grid.shape)
-    x = _wrap(x + sh, dim)
+    x, v, rho, p, m = random_fluid_around(solid, pos, dim, L, S, shift=sh, wrap=lambda y: _wrap(y, dim))
     n = len(x)
-    v = np.zeros((n, 3))
-    v[:, :dim] = rng.normal(0.0, 0.1, (n, dim))
-    rho = 1000.0 + rng.uniform(-5.0, 5.0, n)
-    p, m = 50.0 * (rho - 1000.0), np.full(n, 1000.0 * S ** dim)
     acc, drho = np.zeros((n, 3)), np.zeros(n)
     solid(Evaluation(x, v, rho, p, m, n, n, CellSort(*cell_sort(x, n, 2.0 * H, dim))), acc, drho)
     if images and shift:
