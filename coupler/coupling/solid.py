@@ -160,13 +160,11 @@ class SolidLoad:
         images (:mod:`coupler.coupling.images`), with their boundary particles and the
         buffers sized for them (rebuilt when the imaged set changes)."""
         im = self.images
-        if im is None:
-            if self._rows is None:
-                self._rows = dict(centre=self.centre, velocity=self.velocity, omega=self.omega, accel=self.accel,
-                                  radius=self.radius, reach=self.reach, k=self.k, d0=self.d0, d_visc=self.d_visc,
-                                  bin_half=self.bin_half, force=self.force, torque=self.torque, inside=self.inside,
-                                  bsphere=self.bsphere, boffset=self.boffset, bmass=self.bmass, nb0=len(self.bmass))
-            return self._rows
+        if im is None:  # the attributes themselves, read afresh (a copy may have its own output arrays)
+            return dict(centre=self.centre, velocity=self.velocity, omega=self.omega, accel=self.accel,
+                        radius=self.radius, reach=self.reach, k=self.k, d0=self.d0, d_visc=self.d_visc,
+                        bin_half=self.bin_half, force=self.force, torque=self.torque, inside=self.inside,
+                        bsphere=self.bsphere, boffset=self.boffset, bmass=self.bmass, nb0=len(self.bmass))
         if im.update(self.centre) or self._rows is None:
             ns, src = im.ns, im.src
             rows = {name: im.take(name, getattr(self, name))
