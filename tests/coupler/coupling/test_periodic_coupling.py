@@ -67,7 +67,9 @@ def pass_case(dim, effects, shift, images=True):
     x, v, rho, p, m = random_fluid_around(solid, pos, dim, L, S, shift=sh, wrap=lambda y: _wrap(y, dim))
     n = len(x)
     acc, drho = np.zeros((n, 3)), np.zeros(n)
-    solid(Evaluation(x, v, rho, p, m, n, n, CellSort(*cell_sort(x, n, 2.0 * H, dim))), acc, drho)
+    cells = CellSort(*cell_sort(x, n, 2.0 * H, dim))
+    solid(Evaluation(x, v, rho, p, m, n, n, cells), acc, drho)
+    np.testing.assert_array_equal(solid.inside_counts(x, n, cells, pos), solid.inside)  # the output's count
     if images and shift:
         assert solid.images.count > 4 + dim  # the sphere on the corner has 2^d - 1 images
     return acc, drho, solid.force.copy(), solid.torque.copy(), solid.inside.copy(), solid.counts.copy(), m
