@@ -65,24 +65,22 @@ def cell_sort(x, n, cell, dim):
 
 
 @jit_par
-def _cell_ids(x, n, gx, ng, lo, nc, size, ndim, cid):
-    for i in numba.prange(n + ng):
-        if i < n:
-            px, py, pz = x[i, 0], x[i, 1], x[i, 2]
-        else:
-            px, py, pz = gx[i - n, 0], gx[i - n, 1], gx[i - n, 2]
-        cx = cell_index(px, lo[0], size, nc[0])
-        cy = cell_index(py, lo[1], size, nc[1])
-        cz = cell_index(pz, lo[2], size, nc[2]) if ndim == 3 else 0
-        cid[i] = (cz * nc[1] + cy) * nc[0] + cx
-
-
-@jit_par
-def _count_cells(cid, chunks, slots):
-    n = cid.shape[0]
+def _count_cells(x, n, gx, ng, lo, nc, size, ndim, cid, chunks, slots):
+    """Cell ids of the n particles and ng ghosts into cid and each chunk's count per cell
+    into slots (one parallel region: each chunk computes the ids it counts)."""
+    total_n = n + ng
     for t in numba.prange(chunks):
-        for i in range(t * n // chunks, (t + 1) * n // chunks):
-            slots[t, cid[i]] += 1
+        for i in range(t * total_n // chunks, (t + 1) * total_n // chunks):
+            if i < n:
+                px, py, pz = x[i, 0], x[i, 1], x[i, 2]
+            else:
+                px, py, pz = gx[i - n, 0], gx[i - n, 1], gx[i - n, 2]
+            cx = cell_index(px, lo[0], size, nc[0])
+            cy = cell_index(py, lo[1], size, nc[1])
+            cz = cell_index(pz, lo[2], size, nc[2]) if ndim == 3 else 0
+            c = (cz * nc[1] + cy) * nc[0] + cx
+            cid[i] = c
+            slots[t, c] += 1
 
 
 @jit_par
@@ -122,14 +120,13 @@ def cell_sort_two(x, n, gx, ng, cell, dim, threads, domain):
     clip_to_domain(lo, hi, domain, DOMAIN_MARGIN * cell)
     lo, nc, size, total = grid_of_box(lo, hi, cell, dim, 8.0 * total_n + 64.0)
     cid = np.empty(total_n, dtype=np.int64)
-    _cell_ids(x, n, gx, ng, lo, nc, size, ndim, cid)
     # a counting sort in parallel: each chunk of particles counts its cells, the offsets of
     # chunk t in cell c follow those of chunks < t, and each chunk fills its slots; the
     # order within a cell is the particles' order, as in a serial sort
     # (chunks x cells slots: on a sparse grid, up to 8 cells per particle, fewer chunks)
     chunks = max(1, min(threads, total_n // 4096, 8 * total_n // (total + 1)))
     slots = np.zeros((chunks, total), dtype=np.int64)
-    _count_cells(cid, chunks, slots)
+    _count_cells(x, n, gx, ng, lo, nc, size, ndim, cid, chunks, slots)
     start = np.zeros(total + 1, dtype=np.int64)
     for c in range(total):
         run = start[c]
@@ -149,22 +146,25 @@ def _dot_wall(px, py, pz, wall_p, wall_n, k):
 
 
 @jit_inline
-def _near_a_wall(x, i, wall_p, wall_n, reach):
-    """Whether particle i lies within reach of a wall, on its fluid side (a quick test
-    before the call to :func:`_ghosts_of`, which most particles do not need)."""
+def _near_a_wall(x, i, wall_p, wall_n, reach, band):
+    """Whether particle i lies within reach of a wall, on its fluid side, widened by ``band``
+    on both sides (``-band < d < reach + band``; a quick test before the call to
+    :func:`_ghosts_of`, which most particles do not need)."""
     for k in range(wall_p.shape[0]):
         d = _dot_wall(x[i, 0], x[i, 1], x[i, 2], wall_p, wall_n, k)
-        if 0.0 < d < reach:
+        if -band < d < reach + band:
             return True
     return False
 
 
 @jit_inline
-def _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, wall_u, reach, grav, hydro, rho0, inv_b, no_slip, near, write, g,
+def _ghosts_of(i, x, v, rho, m, wall_p, wall_n, wall_u, reach, grav, hydro, rho0, B, inv_b, no_slip, near, write, g,
                out_x, out_v, out_rho, out_p, out_m):
     """The mirror ghosts of particle i (see :func:`wall_ghosts`), written from slot g
     on when ``write``; returns how many it has. ``near``: scratch of at least 16 ints;
-    ``inv_b``: 1/B (a division here, with its zero check, measured 6x slower for the loop)."""
+    ``inv_b``: 1/B (a division here, with its zero check, measured 6x slower for the loop).
+    The parent's pressure is its Tait pressure, computed here (the evaluation's pressures
+    are written by the gather, :func:`gather_cells`, after the ghosts)."""
     nw = wall_p.shape[0]
     cnt = 0
     for k in range(nw):
@@ -226,7 +226,7 @@ def _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, wall_u, reach, grav, hydro, r
                 vz = 2.0 * uz / nsub - v[i, 2]
             out_x[q, 0], out_x[q, 1], out_x[q, 2] = gx, gy, gz
             out_v[q, 0], out_v[q, 1], out_v[q, 2] = vx, vy, vz
-            pg = p[i]
+            pg = tait_pressure(rho[i], rho0, B)  # the parent's (what sph.kernels.pressures gives)
             if hydro:
                 pg += rho[i] * (grav[0] * (gx - x[i, 0]) + grav[1] * (gy - x[i, 1]) + grav[2] * (gz - x[i, 2]))
             out_p[q] = pg
@@ -237,11 +237,15 @@ def _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, wall_u, reach, grav, hydro, r
 
 
 @jit_par
-def near_walls(x, n, wall_p, wall_n, reach, flag):
+def near_walls(x, n, wall_p, wall_n, reach, flag, band=0.0):
     """flag[i] = 1 for the particles (of the first n) within reach of a wall on its fluid
-    side, the only ones that get ghosts; else 0."""
+    side, the only ones that get ghosts; else 0. ``band`` > 0 widens the test by that much
+    on both sides (``-band < d < reach + band``): the parents of a step's two evaluations
+    when the second reuses the first's list (:meth:`sph.solver.FluidSolver.step`; a
+    particle that is no parent gets no ghost from :func:`wall_ghosts`, so a wider list
+    gives the same ghosts)."""
     for i in numba.prange(n):
-        flag[i] = 1 if _near_a_wall(x, i, wall_p, wall_n, reach) else 0
+        flag[i] = 1 if _near_a_wall(x, i, wall_p, wall_n, reach, band) else 0
 
 
 @jit
@@ -253,13 +257,13 @@ def count_wall_ghosts(parents, x, wall_p, wall_n, reach):
     unused = np.zeros(1)
     g = 0
     for i in parents:
-        g += _ghosts_of(i, x, x, unused, unused, unused, wall_p, wall_n, wall_n, reach, unused, False, 1.0, 1.0, False,
+        g += _ghosts_of(i, x, x, unused, unused, wall_p, wall_n, wall_n, reach, unused, False, 1.0, 1.0, 1.0, False,
                         near, False, g, x, x, unused, unused, unused)
     return g
 
 
 @jit
-def wall_ghosts(parents, x, v, rho, p, m, wall_p, wall_n, wall_u, reach, grav, hydro, rho0, B, no_slip, out_x, out_v,
+def wall_ghosts(parents, x, v, rho, m, wall_p, wall_n, wall_u, reach, grav, hydro, rho0, B, no_slip, out_x, out_v,
                 out_rho, out_p, out_m):
     """Write the mirror ghosts of the particles ``parents`` (from :func:`near_walls`) across
     the plane walls into out_*, in the order of their parents (:func:`count_wall_ghosts`
@@ -273,12 +277,12 @@ def wall_ghosts(parents, x, v, rho, p, m, wall_p, wall_n, wall_u, reach, grav, h
     and velocity mirrored (the normal component relative to the wall's velocity ``wall_u``
     reversed: free slip; with ``no_slip`` Adami et al.'s ``2 u_w - u_f``, u_w the mean velocity
     of the ghost's walls: the wall shears the fluid through the viscous terms), same mass, pressure ``p + rho g.(x' - x)`` when ``hydro`` (hydrostatic
-    correction) else p, density from the inverse Tait law."""
+    correction) else p (p the parent's Tait pressure), density from the inverse Tait law."""
     near = np.empty(16, dtype=np.int64)
     inv_b = 1.0 / B
     g = 0
     for i in parents:
-        g += _ghosts_of(i, x, v, rho, p, m, wall_p, wall_n, wall_u, reach, grav, hydro, rho0, inv_b, no_slip, near,
+        g += _ghosts_of(i, x, v, rho, m, wall_p, wall_n, wall_u, reach, grav, hydro, rho0, B, inv_b, no_slip, near,
                         True, g, out_x, out_v, out_rho, out_p, out_m)
     return g
 
@@ -377,47 +381,67 @@ def wrap_periodic(x, n, lo, hi, periodic):
                     x[i, k] -= period
 
 
-@jit_par
-def dynamic_density(xs, rhos, total, grav, surface, rho0, inv_b, out):
-    """The density less its hydrostatic part (Fourtakas et al. 2019) of the first ``total``
-    cell-ordered particles: ``rho - rho_H(x)``, ``rho_H`` the Tait density at the hydrostatic
-    pressure ``rho0 g.(x - surface)`` (``surface``: a point of the free surface at rest; g
-    without its periodic components). Density diffusion acts on this part only, so water at
-    rest under gravity does not diffuse (:mod:`sph.pair_terms`)."""
-    for q in numba.prange(total):
-        ph = rho0 * (grav[0] * (xs[q, 0] - surface[0]) + grav[1] * (xs[q, 1] - surface[1])
-                     + grav[2] * (xs[q, 2] - surface[2]))
-        out[q] = rhos[q] - tait_density(ph, rho0, inv_b, rho0)
+@jit_inline
+def _dynamic(px, py, pz, r, grav, surface, rho0, inv_b):
+    """The density r less its hydrostatic part at (px, py, pz) (see :func:`gather_cells`)."""
+    ph = rho0 * (grav[0] * (px - surface[0]) + grav[1] * (py - surface[1]) + grav[2] * (pz - surface[2]))
+    return r - tait_density(ph, rho0, inv_b, rho0)
 
 
 @jit_par
-def gather_sorted(order, n_all, x, v, rho, p, m, gx, gv, grho, gp, gm, xs, vs, rhos, prs, mrs, ms):
+def gather_cells(order, n_all, x, v, rho, m, gx, gv, grho, gp, gm, rho0, B, p, xs, vs, rhos, prs, mrs, ms, diffuse,
+                 grav, surface, rts, check, slots):
     """Copy the n_all particles (x, ...) and the wall ghosts (gx, ...: index order[q] - n_all)
     into cell order, so each cell's particles are contiguous in memory, with the
-    per-particle factors p/rho^2 and m/rho."""
-    for q in numba.prange(order.shape[0]):
-        b = order[q]
-        # two spelled-out branches: choosing the source arrays in one branch and copying once
-        # measured 3x slower (0.3 -> 1.0 ms per step at 50k; array references per iteration)
-        if b < n_all:
-            for k in range(3):
-                xs[q, k] = x[b, k]
-                vs[q, k] = v[b, k]
-            r = rho[b]
-            pb = p[b]
-            mb = m[b]
-        else:
-            b -= n_all
-            for k in range(3):
-                xs[q, k] = gx[b, k]
-                vs[q, k] = gv[b, k]
-            r = grho[b]
-            pb = gp[b]
-            mb = gm[b]
-        rhos[q] = r
-        prs[q] = pb / (r * r)
-        mrs[q] = mb / r
-        ms[q] = mb
+    per-particle factors p/rho^2 and m/rho; one parallel region for what were four:
+
+    - the particles' Tait pressures, written into ``p`` (n_all: the wall ghosts were made
+      from the same law, the hook and the hydrostatic split read it);
+    - with ``diffuse``, the dynamic densities ``rts`` (Fourtakas et al. 2019): ``rho -
+      rho_H(x)``, ``rho_H`` the Tait density at the hydrostatic pressure ``rho0 g.(x -
+      surface)`` (``surface``: a point of the free surface at rest; g without its periodic
+      components). Density diffusion acts on this part only, so water at rest under gravity
+      does not diffuse (:mod:`sph.pair_terms`);
+    - with ``check``, the largest squared distance (m^2) between a slot's new position and
+      the one it held before (the order kept from a step's first evaluation: how far any
+      particle or ghost moved since that sort), returned; else 0. ``slots``: one per chunk."""
+    total = order.shape[0]
+    chunks = slots.shape[0]
+    inv_b = 1.0 / B
+    for t in numba.prange(chunks):
+        worst = 0.0
+        for q in range(t * total // chunks, (t + 1) * total // chunks):
+            b = order[q]
+            # two spelled-out branches: choosing the source arrays in one branch and copying
+            # once measured 3x slower (0.3 -> 1.0 ms per step at 50k; array references per
+            # iteration)
+            if b < n_all:
+                px, py, pz = x[b, 0], x[b, 1], x[b, 2]
+                ux, uy, uz = v[b, 0], v[b, 1], v[b, 2]
+                r = rho[b]
+                pb = tait_pressure(r, rho0, B)
+                p[b] = pb
+                mb = m[b]
+            else:
+                b -= n_all
+                px, py, pz = gx[b, 0], gx[b, 1], gx[b, 2]
+                ux, uy, uz = gv[b, 0], gv[b, 1], gv[b, 2]
+                r = grho[b]
+                pb = gp[b]
+                mb = gm[b]
+            if check:
+                dx, dy, dz = px - xs[q, 0], py - xs[q, 1], pz - xs[q, 2]
+                worst = max(worst, dx * dx + dy * dy + dz * dz)
+            xs[q, 0], xs[q, 1], xs[q, 2] = px, py, pz
+            vs[q, 0], vs[q, 1], vs[q, 2] = ux, uy, uz
+            rhos[q] = r
+            prs[q] = pb / (r * r)
+            mrs[q] = mb / r
+            ms[q] = mb
+            if diffuse:
+                rts[q] = _dynamic(px, py, pz, r, grav, surface, rho0, inv_b)
+        slots[t] = worst
+    return slots.max()
 
 
 @jit_par
@@ -543,8 +567,9 @@ def _pair_sums_kernel(three_d: bool):
 
     @jit_fast
     def pair_sums(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, av_a, av_b,
-                  eps, table, bounds, buf, acc, drho, rep_d0, rep_k, n_fluid, nu4, dd, rts):
-        """The kernel of :func:`pair_sums_half` for one dimension."""
+                  eps, table, bounds, buf, win, rep_d0, rep_k, n_fluid, nu4, dd, rts):
+        """The kernel of :func:`pair_sums_half` for one dimension: the sums into ``buf``,
+        each thread's window of it into ``win`` (:func:`reduce_rates` adds them up)."""
         chunks = bounds.shape[0] - 1
         h2 = h * h
         # the cut-off includes pairs at 2h up to round-off: on a lattice with h = 1.5 s the
@@ -561,13 +586,16 @@ def _pair_sums_kernel(three_d: bool):
         # window of buf[t] is zeroed and summed, not all N (which would cost threads x N)
         ncell = start.shape[0] - 1
         ahead = nc[0] * nc[1] + nc[0] + 1 if three_d else nc[0] + 1
-        win = np.empty((chunks, 2), dtype=np.int64)
         for t in range(chunks):
             win[t, 0] = start[bounds[t]]
             win[t, 1] = start[min(bounds[t + 1] + ahead, ncell)]
         for t in numba.prange(chunks):
             cap = 1024
-            lst = np.empty(cap, dtype=np.int64)
+            # candidates' indices unsigned: an int64 index makes Numba wrap a negative one
+            # around at every access (a sign test and the axis length, spilled to the stack, in
+            # the innermost loops: 13 such instructions in the pass-2 body, 2 left unsigned;
+            # 20 % less CPU time for the pair sums measured, results bitwise the same)
+            lst = np.empty(cap, dtype=np.uint64)
             for q in range(win[t, 0], win[t, 1]):
                 buf[t, q, 0] = 0.0
                 buf[t, q, 1] = 0.0
@@ -604,17 +632,18 @@ def _pair_sums_kernel(three_d: bool):
                             b1 = start[row + min(cx + 1, nc[0] - 1) + 1]
                         if k + (b1 - b0) > cap:  # a dense cluster: grow the list
                             cap = 2 * (k + b1 - b0)
-                            grown = np.empty(cap, dtype=np.int64)
+                            grown = np.empty(cap, dtype=np.uint64)
                             grown[:k] = lst[:k]
                             lst = grown
                         for b in range(b0, b1):
-                            dx = xa - xs[b, 0]
-                            dy = ya - xs[b, 1]
+                            ub = np.uint64(b)  # unsigned, as lst (see above)
+                            dx = xa - xs[ub, 0]
+                            dy = ya - xs[ub, 1]
                             r2 = dx * dx + dy * dy
                             if three_d:
-                                dz = za - xs[b, 2]
+                                dz = za - xs[ub, 2]
                                 r2 += dz * dz
-                            lst[k] = b
+                            lst[k] = ub
                             k += 1 if r2 < cut2 else 0
                     # pass 2: the pair terms
                     vxa, vya, vza = vs[a, 0], vs[a, 1], vs[a, 2]
@@ -693,7 +722,34 @@ def _pair_sums_kernel(three_d: bool):
                     buf[t, a, 3] += dr
                     if diffuse:
                         buf[t, a, 4] += da
-        for q in numba.prange(n_all):
+
+    return pair_sums
+
+
+_pair_sums_2d = _pair_sums_kernel(False)
+_pair_sums_3d = _pair_sums_kernel(True)
+
+
+@jit_fast
+def reduce_rates(buf, win, order, n_real, n_all, rhos, diffuse, acc, drho, external, xs, ms, wall_p, wall_n, d0,
+                 k_force, repulsion, g, chunk_max):
+    """Sum the threads' buffers of :func:`pair_sums_half` into acc and drho of the real
+    particles (order[q] < n_real, at their original index), in the threads' order.
+
+    With ``external`` the body force and the walls' repulsion (:func:`external_forces`,
+    the same arithmetic, with the cell-ordered copies ``xs``, ``ms`` of the positions and
+    masses) are added in the same pass, and the largest |acc| (m/s^2) is returned
+    (``chunk_max``: one slot per chunk); else 0. Fused only where nothing else adds to acc
+    between the pair sums and the external forces (no hook, no hydrostatic split), so the
+    sum is the one :func:`external_forces` makes (to round-off: compiled with the pair loop's
+    floating-point flags, as the sum of the buffers was, so without ``external`` the rates
+    are bitwise those of the fused loop before)."""
+    chunks = win.shape[0]
+    nch = chunk_max.shape[0]
+    nw = wall_p.shape[0] if repulsion else 0
+    for u in numba.prange(nch):
+        best = 0.0
+        for q in range(u * n_all // nch, (u + 1) * n_all // nch):
             ia = order[q]
             if ia >= n_real:
                 continue
@@ -710,20 +766,30 @@ def _pair_sums_kernel(three_d: bool):
                     sd += buf[t, q, 3]
                     if diffuse:
                         sdd += buf[t, q, 4]
-            acc[ia, 0] = sx
-            acc[ia, 1] = sy
-            acc[ia, 2] = sz
+            if external:
+                ax, ay, az = sx + g[0], sy + g[1], sz + g[2]
+                for k in range(nw):
+                    d = ((xs[q, 0] - wall_p[k, 0]) * wall_n[k, 0] + (xs[q, 1] - wall_p[k, 1]) * wall_n[k, 1]
+                         + (xs[q, 2] - wall_p[k, 2]) * wall_n[k, 2])
+                    if d >= d0:
+                        continue
+                    a = mlj_law(k_force, d0 - max(d, -d0), d0) / ms[q]
+                    ax += a * wall_n[k, 0]
+                    ay += a * wall_n[k, 1]
+                    az += a * wall_n[k, 2]
+                acc[ia, 0], acc[ia, 1], acc[ia, 2] = ax, ay, az
+                best = max(best, ax * ax + ay * ay + az * az)
+            else:
+                acc[ia, 0] = sx
+                acc[ia, 1] = sy
+                acc[ia, 2] = sz
             drho[ia] = rhos[q] * sd + sdd if diffuse else rhos[q] * sd
-
-    return pair_sums
-
-
-_pair_sums_2d = _pair_sums_kernel(False)
-_pair_sums_3d = _pair_sums_kernel(True)
+        chunk_max[u] = best
+    return math.sqrt(chunk_max.max())
 
 
 def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, av, table, bounds,
-                   buf, acc, drho, rep_d0=0.0, rep_k=0.0, n_fluid=-1, nu4=0.0, dd=0.0, rts=None):
+                   buf, acc, drho, rep_d0=0.0, rep_k=0.0, n_fluid=-1, nu4=0.0, dd=0.0, rts=None, external=None):
     """The pair sums of the module doc over particles in cell order (``gather_sorted``), each
     pair computed once and added to both particles (half the pair work); results go to the
     real particles (order[q] < n_real) at their original index. Thread t walks the cells
@@ -741,13 +807,29 @@ def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, 
     terms are :mod:`sph.pair_terms`' (``av``: its :func:`~sph.pair_terms.av_factors`; ``nu4``
     and ``dd``: the laminar viscosity's and the density diffusion's factors, 0 when off;
     ``rts``: the dynamic densities in cell order, :func:`dynamic_density`, read only with
-    ``dd``, whose sum takes the buffer's fifth slot)."""
+    ``dd``, whose sum takes the buffer's fifth slot).
+
+    ``external``: None, or ``(wall_p, wall_n, d0, k, repulsion, g, chunk_max)`` of
+    :func:`external_forces`, added while the buffers are summed (:func:`reduce_rates`);
+    returns the largest |acc| then, else 0."""
     kernel = _pair_sums_3d if dim == 3 else _pair_sums_2d
     if dd != 0.0 and (rts is None or buf.shape[2] < 5):
         raise ValueError("density diffusion needs the dynamic densities rts and a buffer 5 wide")
+    win = np.empty((bounds.shape[0] - 1, 2), dtype=np.int64)
     kernel(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, av[0], av[1], av[2],
-           table, bounds, buf, acc, drho, float(rep_d0), float(rep_k), n_real if n_fluid < 0 else n_fluid, float(nu4),
+           table, bounds, buf, win, float(rep_d0), float(rep_k), n_real if n_fluid < 0 else n_fluid, float(nu4),
            float(dd), rhos if rts is None else rts)
+    if external is None:
+        return reduce_rates(buf, win, order, n_real, n_all, rhos, dd != 0.0, acc, drho, False, xs, ms, _NO_WALLS,
+                            _NO_WALLS, 0.0, 0.0, False, _NO_G, _ONE_SLOT)
+    wall_p, wall_n, d0, k, repulsion, g, chunk_max = external
+    return reduce_rates(buf, win, order, n_real, n_all, rhos, dd != 0.0, acc, drho, True, xs, ms, wall_p, wall_n,
+                        float(d0), float(k), bool(repulsion), g, chunk_max)
+
+
+_NO_WALLS = np.zeros((0, 3))
+_NO_G = np.zeros(3)
+_ONE_SLOT = np.zeros(max(1, numba.config.NUMBA_NUM_THREADS))
 
 
 #: particle chunks of the small parallel reductions (enough to keep 16+ threads busy)
@@ -780,6 +862,40 @@ def leapfrog_update(x0, v0, r0, vel, acc, drho, dt, x, v, r, planar):
         r[i] = r0[i] + dt * drho[i]
 
 
+@jit_inline
+def _ran_away(x, v, rho, i, v2):
+    """Whether particle i is non-finite, has a density <= 0 or |v|^2 > v2."""
+    s = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+    # a density that is not positive (or NaN) has run away too: the Tait law has no state there
+    return not (s <= v2) or not (0.0 < rho[i] < math.inf) or not (math.isfinite(x[i, 0]) and math.isfinite(x[i, 1])
+                                                                and math.isfinite(x[i, 2]))
+
+
+@jit_par
+def corrector_update(x0, v0, r0, vel, acc, drho, dt, x, v, r, planar, n, vmax):
+    """:func:`leapfrog_update` and :func:`first_runaway` of its result in one parallel region
+    (each chunk checks the particles it has just written); returns the index of the first
+    of the n particles that ran away, -1 if none."""
+    v2 = vmax * vmax
+    total = x0.shape[0]
+    first = np.full(REDUCE_CHUNKS, -1, dtype=np.int64)
+    for t in numba.prange(REDUCE_CHUNKS):
+        for i in range(t * total // REDUCE_CHUNKS, (t + 1) * total // REDUCE_CHUNKS):
+            for k in range(3):
+                x[i, k] = x0[i, k] + dt * vel[i, k]
+                v[i, k] = v0[i, k] + dt * acc[i, k]
+            if planar:
+                x[i, 2] = 0.0
+                v[i, 2] = 0.0
+            r[i] = r0[i] + dt * drho[i]
+            if i < n and first[t] < 0 and _ran_away(x, v, r, i, v2):
+                first[t] = i
+    for t in range(REDUCE_CHUNKS):
+        if first[t] >= 0:
+            return first[t]
+    return -1
+
+
 @jit_par
 def first_runaway(x, v, rho, n, vmax):
     """Index of the first of n particles with a non-finite state, a density <= 0 or
@@ -788,11 +904,7 @@ def first_runaway(x, v, rho, n, vmax):
     first = np.full(REDUCE_CHUNKS, -1, dtype=np.int64)
     for t in numba.prange(REDUCE_CHUNKS):
         for i in range(t * n // REDUCE_CHUNKS, (t + 1) * n // REDUCE_CHUNKS):
-            s = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
-            # a density that is not positive (or NaN) has run away too: the Tait law has no state there
-            if not (s <= v2) or not (0.0 < rho[i] < math.inf) or not (math.isfinite(x[i, 0])
-                                                                    and math.isfinite(x[i, 1])
-                                                                    and math.isfinite(x[i, 2])):
+            if _ran_away(x, v, rho, i, v2):
                 first[t] = i
                 break
     for t in range(REDUCE_CHUNKS):

@@ -19,6 +19,7 @@ with zero gravity no body force is added (``counters`` records each).
 """
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import numba
@@ -37,6 +38,20 @@ from .timestep import p6_step
 #: **[choice]** a fluid particle faster than this many sound speeds has run away (weakly
 #: compressible SPH assumes Mach <= 0.1; a free ballistic splash stays far below 3 c_s)
 RUNAWAY_MACH = 3.0
+
+
+#: the skin's margin (relative, and in units of h for the cell size and the wall band) over the
+#: displacement bound of :meth:`FluidSolver._step_skin`: round-off of the positions and of the
+#: cut-off's own 1e-9 tolerance
+SKIN_MARGIN = 1e-6
+
+
+#: **[choice]** the cells are 2h (1 + CELL_MARGIN), not 2h: the pair loops take pairs up to
+#: 2h (1 + 5e-10) (their cut-off's 1e-9 tolerance on r^2, for the lattice neighbours at exactly
+#: 2h), and with cells of exactly 2h two such particles can fall two cells apart and be missed
+#: (measured: 2 of 71 862 pairs in the second step of the 5 000-particle dam break, each at the
+#: Gaussian gradient's cut-off value, 8 % of its peak; 0.22 m/s^2 in a particle's acceleration)
+CELL_MARGIN = 1e-8
 
 
 class RunawayError(FloatingPointError):
@@ -64,6 +79,10 @@ class FluidSolver:
     """Weakly compressible SPH of the particles ``state`` with the settings ``params`` (see
     module doc). ``FluidSolver(source)`` with one argument takes both from
     ``source.fluid_setup()`` (the coupler's ``Scene`` has that method)."""
+
+    #: a step's second evaluation reuses the first's cell sort and wall-ghost parents where
+    #: it can (:meth:`_step_skin`); False: every evaluation sorts afresh
+    reuse_neighbours = True
 
     def __init__(self, params: SPHParams, state: FluidState | None = None):
         if state is None:
@@ -118,7 +137,7 @@ class FluidSolver:
         self.last_a_max = 0.0
         self.counters = {"evaluations": 0, "ghosts_made": 0, "wall_repulsion": 0, "gravity": 0,
                          "artificial_viscosity": 0, "laminar_viscosity": 0, "density_diffusion": 0,
-                         "periodic_images": 0, "particle_shifting": 0}
+                         "periodic_images": 0, "particle_shifting": 0, "sorts_reused": 0}
         self._cap = 0
         self._buf = None
         self.gx, self.gv = np.zeros((0, 3)), np.zeros((0, 3))  # wall ghosts (see rates)
@@ -127,6 +146,9 @@ class FluidSolver:
         self._chunk_max = np.zeros(max(1, numba.config.NUMBA_NUM_THREADS))  # external_forces' slots
         self._turn = 0
         self._half = None
+        self._spare = None  # the state before the last step (see _new_state)
+        self._kept = None  # the step's first evaluation's neighbours (see rates)
+        self._u_pre = None  # the step's max speed, taken before its first evaluation
         self._out = [(np.zeros((0, 3)), np.zeros(0)), (np.zeros((0, 3)), np.zeros(0))]
         #: forces from outside the fluid (:class:`sph.hooks.ForceHook`), called in every
         #: evaluation after the pair sums; it adds to acc and drho of the own particles
@@ -172,45 +194,28 @@ class FluidSolver:
         Serial: its own; the distributed solver (:mod:`sph.parallel`) appends the halo."""
         return x, v, rho, self.m, self.n
 
-    def rates(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray, shift_sums: bool = False) -> Rates:
+    def rates(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray, shift_sums: bool = False, skin: float = 0.0,
+              reuse: bool = False) -> Rates:
         """Accelerations and density rates of the state (x, v, rho) of the own particles.
 
         The wall ghosts go to their own arrays (gx, ...); the cell sort and the copy into
         cell order read the particles and the ghosts where they are (``order[q] >= n_all``
-        is ghost ``order[q] - n_all``), so nothing is staged."""
+        is ghost ``order[q] - n_all``), so nothing is staged.
+
+        ``skin`` > 0 (m; a step's first evaluation, :meth:`step`): cells of 2h + 2 skin and
+        the wall ghosts' parents within skin beyond their 2h band, kept for the next call;
+        ``reuse`` (the step's second evaluation): that call's cell sort and parents again, if
+        no particle or ghost has moved more than its skin since (checked in the gather; else
+        sorted afresh). Either way the rates are those of a fresh sort but for the order of
+        the sums (round-off)."""
         n = self.n
         x, v, rho, m, n_all = self.local_particles(x, v, rho)
         if self.p.shape[0] < n_all:
             self.p = np.empty(int(n_all * 1.25) + 16)
-        K.pressures(rho, n_all, self.rho0, self.B, self.p)
-        n_ghost = 0
-        if self.use_ghosts:
-            reach = 2.0 * self.h
-            if self._near.shape[0] < n_all:
-                self._near = np.zeros(int(n_all * 1.25) + 16, dtype=np.uint8)
-            K.near_walls(x, n_all, self.wall_p, self.wall_n, reach, self._near)
-            parents = np.flatnonzero(self._near[:n_all])
-            n_ghost = K.count_wall_ghosts(parents, x, self.wall_p, self.wall_n, reach)
-            self._buffers(n_all, n_ghost)
-            K.wall_ghosts(parents, x, v, rho, self.p, m, self.wall_p, self.wall_n, self.wall_u, reach, self.gravity,
-                          self.hydro, self.rho0, self.B, self.no_slip, self.gx, self.gv, self.grho, self.gp, self.gm)
-            self.counters["ghosts_made"] += n_ghost
-        else:
-            self._buffers(n_all, 0)
-        if self.periodic.any():  # images of the particles and wall ghosts, after the wall ghosts
-            reach = 2.0 * self.h
-            n_img = K.count_periodic_images(x, n_all, self.gx, n_ghost, self.box_lo, self.box_hi, self.periodic, reach)
-            self._buffers(n_all, n_ghost + n_img, keep=n_ghost)
-            K.periodic_images(x, v, rho, self.p, m, n_all, self.gx, self.gv, self.grho, self.gp, self.gm, n_ghost,
-                              self.box_lo, self.box_hi, self.periodic, reach)
-            n_ghost += n_img
-            self.counters["periodic_images"] += n_img
+        kept, self._kept = (self._kept if reuse else None), None
+        n_ghost, order, start, nc, lo, size = self._neighbours(x, v, rho, m, n_all, skin, kept)
         total = n_all + n_ghost
         threads = numba.get_num_threads()
-        order, start, nc, lo, size = K.cell_sort_two(x, n_all, self.gx, n_ghost, 2.0 * self.h, self.dim, threads,
-                                                   self.domain)
-        K.gather_sorted(order, n_all, x, v, rho, self.p, m, self.gx, self.gv, self.grho, self.gp, self.gm,
-                        self.sx, self.sv, self.srho, self.spr, self.smr, self.sm)
         if self.split:  # sph.pressure_reference = "hydrostatic": the pair terms on p - p_h
             K.hydrostatic_split(self.sx, self.srho, total, self.spr, self.gravity, self.params.surface, self.rho0)
         bounds = K.chunk_bounds(start, total, threads)
@@ -221,13 +226,17 @@ class FluidSolver:
         acc, drho = self._outputs(n)
         av = av_factors(self.alpha, self.beta, self.c_s, self.h, self.use_av)
         dd = diffusion_factor(self.params.delta, self.h, self.c_s, self.use_diffusion)
-        if self.use_diffusion:
-            K.dynamic_density(self.sx, self.srho, total, self.hydro_gravity, self.params.surface, self.rho0,
-                              1.0 / self.B, self.srt)
+        if self.use_diffusion:  # the dynamic densities srt came with the gather
             self.counters["density_diffusion"] += 1
-        K.pair_sums_half(self.sx, self.sv, self.srho, self.spr, self.smr, self.sm, order, n, total, start, nc, lo,
-                         size, self.dim, self.h, self.cg, av, self.table, bounds, self._buf, acc, drho, self.pair_d0,
-                         self.wall_k, n_all, viscous_factor(self.nu, self.nu > 0.0), dd, self.srt)
+        # with nothing between the pair sums and the external forces (no hook, no split), those
+        # are added while the threads' sums are (sph.kernels.reduce_rates: one pass less)
+        fused = self.hook is None and not self.split
+        external = ((self.wall_p, self.wall_n, self.wall_d0, self.wall_k, self.use_repulsion, self.gravity,
+                     self._chunk_max) if fused else None)
+        a_max = K.pair_sums_half(self.sx, self.sv, self.srho, self.spr, self.smr, self.sm, order, n, total, start, nc,
+                                 lo, size, self.dim, self.h, self.cg, av, self.table, bounds, self._buf, acc, drho,
+                                 self.pair_d0, self.wall_k, n_all, viscous_factor(self.nu, self.nu > 0.0), dd, self.srt,
+                                 external)
         if self.use_av:
             self.counters["artificial_viscosity"] += 1
         if self.nu > 0.0:
@@ -256,10 +265,62 @@ class FluidSolver:
             self.counters["wall_repulsion"] += 1
         if self.gravity.any():
             self.counters["gravity"] += 1
-        a_max = K.external_forces(x, self.m, n, self.wall_p, self.wall_n, self.wall_d0, self.wall_k,
-                                  self.use_repulsion, self.gravity, acc, self._chunk_max)
+        if not fused:
+            a_max = K.external_forces(x, self.m, n, self.wall_p, self.wall_n, self.wall_d0, self.wall_k,
+                                      self.use_repulsion, self.gravity, acc, self._chunk_max)
         self.counters["evaluations"] += 1
         return Rates(acc=acc, drho=drho, a_max=float(a_max), n_ghosts=n_ghost)
+
+    def _neighbours(self, x, v, rho, m, n_all, skin, kept):
+        """The evaluation's wall ghosts, periodic images, cell sort and cell-ordered copies
+        (sx, ..., srt) (see :meth:`rates`); returns (n_ghost, order, start, nc, lo, size).
+        ``kept``: the step's first evaluation's (parents, n_ghost, cells, skin), or None."""
+        reach = 2.0 * self.h
+        n_ghost = 0
+        if self.periodic.any():  # the images copy the pressures (else the gather computes them)
+            K.pressures(rho, n_all, self.rho0, self.B, self.p)
+        if self.use_ghosts:
+            if kept is not None:
+                parents = kept[0]
+            else:
+                if self._near.shape[0] < n_all:
+                    self._near = np.zeros(int(n_all * 1.25) + 16, dtype=np.uint8)
+                K.near_walls(x, n_all, self.wall_p, self.wall_n, reach, self._near, skin + SKIN_MARGIN * self.h
+                             if skin > 0.0 else 0.0)
+                parents = np.flatnonzero(self._near[:n_all])
+            n_ghost = K.count_wall_ghosts(parents, x, self.wall_p, self.wall_n, reach)
+            self._buffers(n_all, n_ghost)
+            K.wall_ghosts(parents, x, v, rho, m, self.wall_p, self.wall_n, self.wall_u, reach, self.gravity,
+                          self.hydro, self.rho0, self.B, self.no_slip, self.gx, self.gv, self.grho, self.gp, self.gm)
+            self.counters["ghosts_made"] += n_ghost
+        else:
+            parents = None
+            self._buffers(n_all, 0)
+        if self.periodic.any():  # images of the particles and wall ghosts, after the wall ghosts
+            n_img = K.count_periodic_images(x, n_all, self.gx, n_ghost, self.box_lo, self.box_hi, self.periodic, reach)
+            self._buffers(n_all, n_ghost + n_img, keep=n_ghost)
+            K.periodic_images(x, v, rho, self.p, m, n_all, self.gx, self.gv, self.grho, self.gp, self.gm, n_ghost,
+                              self.box_lo, self.box_hi, self.periodic, reach)
+            n_ghost += n_img
+            self.counters["periodic_images"] += n_img
+        gather = (x, v, rho, m, self.gx, self.gv, self.grho, self.gp, self.gm, self.rho0, self.B, self.p, self.sx,
+                  self.sv, self.srho, self.spr, self.smr, self.sm, self.use_diffusion, self.hydro_gravity,
+                  self.params.surface, self.srt)
+        if kept is not None:
+            if n_ghost == kept[1]:
+                cells = kept[2]
+                moved2 = K.gather_cells(cells[0], n_all, *gather, True, self._chunk_max)
+                if moved2 <= kept[3] * kept[3]:
+                    self.counters["sorts_reused"] += 1
+                    return (n_ghost,) + cells
+            if self.use_ghosts:  # moved too far (or other ghosts): the parents may be incomplete
+                return self._neighbours(x, v, rho, m, n_all, 0.0, None)
+        cell = reach * (1.0 + CELL_MARGIN) + (2.0 * (skin + SKIN_MARGIN * self.h) if skin > 0.0 else 0.0)
+        cells = K.cell_sort_two(x, n_all, self.gx, n_ghost, cell, self.dim, numba.get_num_threads(), self.domain)
+        K.gather_cells(cells[0], n_all, *gather, False, self._chunk_max)
+        if skin > 0.0:
+            self._kept = (parents, n_ghost, cells, skin)
+        return (n_ghost,) + cells
 
     def ghost_positions(self, n_ghosts: int) -> np.ndarray:
         """Positions (m) of the wall ghosts of the last evaluation that made n_ghosts."""
@@ -268,7 +329,8 @@ class FluidSolver:
     # ---------------------------------------------------------------- stepping
     def p6_step(self, a_max: float) -> float:
         """(P6) step (s) for the current velocities and the given largest acceleration."""
-        self._u_step = float(K.max_speed(self.v, self.n))
+        u, self._u_pre = self._u_pre, None
+        self._u_step = float(K.max_speed(self.v, self.n)) if u is None else u
         return p6_step(self.h, self.c_s, self.beta_s, self._u_step, a_max, self.nu)
 
     def step(self, dt_limit: float | None = None, dt_rule=None, at_half=None) -> float:
@@ -277,7 +339,9 @@ class FluidSolver:
         the (P6) one) and ``at_half(dt)``, called after the predictor, before the second
         evaluation (to move the spheres to the step's midpoint)."""
         x0, v0, r0 = self.x, self.v, self.rho
-        f0 = self.rates(x0, v0, r0)
+        self._kept = None
+        skin = self._step_skin()
+        f0 = self.rates(x0, v0, r0, skin=skin)
         dt = self.p6_step(f0.a_max)
         self.last_p6 = dt
         self.last_a_max = f0.a_max
@@ -290,11 +354,16 @@ class FluidSolver:
         K.leapfrog_update(x0, v0, r0, v0, f0.acc, f0.drho, 0.5 * dt, xh, vh, rh, planar)
         if at_half is not None:
             at_half(dt)
-        fh = self.rates(xh, vh, rh, shift_sums=self.use_shifting)
+        fh = self.rates(xh, vh, rh, shift_sums=self.use_shifting, reuse=skin > 0.0)
+        self._kept = None  # never carried into the next step (a resumed run could not have it)
         # corrector phi_h = phi_n + dt/2 F(phi_h), then phi_{n+1} = 2 phi_h - phi_n = phi_n + dt F(phi_h)
-        x1, v1, r1 = np.empty_like(x0), np.empty_like(v0), np.empty_like(r0)
-        K.leapfrog_update(x0, v0, r0, vh, fh.acc, fh.drho, dt, x1, v1, r1, planar)
-        bad = self.first_runaway(x1, v1, r1)
+        x1, v1, r1 = self._new_state(x0, v0, r0)
+        if type(self).first_runaway is FluidSolver.first_runaway:  # the update and its check in one pass
+            bad = int(K.corrector_update(x0, v0, r0, vh, fh.acc, fh.drho, dt, x1, v1, r1, planar, self.n,
+                                         RUNAWAY_MACH * self.c_s))
+        else:  # the distributed solver agrees on it over the ranks
+            K.leapfrog_update(x0, v0, r0, vh, fh.acc, fh.drho, dt, x1, v1, r1, planar)
+            bad = self.first_runaway(x1, v1, r1)
         if bad >= 0:  # keep the last good state (x0, ...) and say what pushed the particle
             raise RunawayError(self._runaway_report(bad, x0, v0, r0, x1, v1, dt))
         if self.use_shifting:
@@ -306,10 +375,58 @@ class FluidSolver:
         if self.periodic.any():
             K.wrap_periodic(x1, x1.shape[0], self.box_lo, self.box_hi, self.periodic)
         self.x, self.v, self.rho = x1, v1, r1
+        self._spare = (x0, v0, r0)
         self.time += dt
         self.steps += 1
         self.last_dt = dt
         return dt
+
+    def _step_skin(self) -> float:
+        """How far (m) a particle can move between the step's two evaluations, when the second
+        may reuse the first's neighbours (else 0: every evaluation sorts afresh).
+
+        The predictor moves particle i by ``dt/2 |u_i|`` and dt is at most the (P6) step
+        ``beta_s h / max(u_max, c_s)``, so no particle moves more than
+        ``beta_s h u_max / (2 max(u_max, c_s))`` (0.0125 h at Mach 0.1 and beta_s = 0.25):
+        cells of 2h plus twice that (2.025 h: 2.5 % more candidates per row than 2h) hold
+        every pair of the second evaluation in adjacent cells. The bound is a function of
+        the state at the step's start alone, so a resumed run makes the same choice; the
+        gather of the second evaluation checks the real displacements (a coupled step's own
+        rule or a caller's ``dt_limit`` can only shorten dt) and sorts afresh beyond it.
+
+        **[choice]** Reused only by a serial solver without periodic images or a force hook:
+        the distributed solver's halo and the periodic images are chosen anew from the
+        predicted positions (another set of neighbours), and the coupler's fluid-solid
+        kernels look particles up in the cells of their current position (the kept sort
+        places a particle in its cell at the step's start)."""
+        if (self.hook is not None or self.periodic.any() or not self.reuse_neighbours
+                or type(self).local_particles is not FluidSolver.local_particles):
+            self._u_pre = None
+            return 0.0
+        u = float(K.max_speed(self.v, self.n))
+        self._u_pre = u  # the (P6) step's max speed (same arrays, same value)
+        return 0.5 * self.beta_s * self.h * u / max(u, self.c_s) * (1.0 + SKIN_MARGIN)
+
+    def _new_state(self, x0, v0, r0):
+        """Arrays for the step's new state: the previous step's, once nothing but the solver
+        holds them, else new ones.
+
+        **[choice]** ``x``, ``v``, ``rho`` are handed out (``solver.x``, outputs, checkpoints),
+        so a step writes its result to other arrays than the state it starts from; the state
+        before the last step is reused when its reference count shows that no one else kept
+        it (a caller's ``xs.append(solver.x)`` keeps a reference, so that array is left alone
+        and a new one taken): fresh arrays each step cost their page faults (about 2.8 MB a
+        step at 50k particles)."""
+        spare, self._spare = self._spare, None
+        if spare is not None:
+            xs, vs, rs = spare
+            del spare
+            # the references left: the local name and getrefcount's argument
+            if (xs.shape == x0.shape and vs.shape == v0.shape and rs.shape == r0.shape
+                    and sys.getrefcount(xs) == 2 and sys.getrefcount(vs) == 2 and sys.getrefcount(rs) == 2
+                    and xs is not x0 and vs is not v0 and rs is not r0):
+                return xs, vs, rs
+        return np.empty_like(x0), np.empty_like(v0), np.empty_like(r0)
 
     def _half_state(self, n: int):
         """Scratch arrays for the predictor's state (never handed out)."""
