@@ -444,6 +444,21 @@ def gather_cells(order, n_all, x, v, rho, m, gx, gv, grho, gp, gm, rho0, B, p, x
     return slots.max()
 
 
+@jit_inline
+def _plane_walls(ax, ay, az, px, py, pz, mass, wall_p, wall_n, nw, d0, k_force):
+    """(ax, ay, az) plus the plane MLJ of the first nw walls on a particle of ``mass`` at
+    (px, py, pz) (see :func:`external_forces`)."""
+    for k in range(nw):
+        d = (px - wall_p[k, 0]) * wall_n[k, 0] + (py - wall_p[k, 1]) * wall_n[k, 1] + (pz - wall_p[k, 2]) * wall_n[k, 2]
+        if d >= d0:
+            continue
+        a = mlj_law(k_force, d0 - max(d, -d0), d0) / mass
+        ax += a * wall_n[k, 0]
+        ay += a * wall_n[k, 1]
+        az += a * wall_n[k, 2]
+    return ax, ay, az
+
+
 @jit_par
 def external_forces(x, m, n, wall_p, wall_n, d0, k_force, repulsion, g, acc, chunk_max):
     """Add the body force g and, with ``repulsion``, the plane MLJ (SPEC section 3,
@@ -455,16 +470,8 @@ def external_forces(x, m, n, wall_p, wall_n, d0, k_force, repulsion, g, acc, chu
     for t in numba.prange(chunks):
         best = 0.0
         for i in range(t * n // chunks, (t + 1) * n // chunks):
-            ax, ay, az = acc[i, 0] + g[0], acc[i, 1] + g[1], acc[i, 2] + g[2]
-            for k in range(nw):
-                d = ((x[i, 0] - wall_p[k, 0]) * wall_n[k, 0] + (x[i, 1] - wall_p[k, 1]) * wall_n[k, 1]
-                     + (x[i, 2] - wall_p[k, 2]) * wall_n[k, 2])
-                if d >= d0:
-                    continue
-                a = mlj_law(k_force, d0 - max(d, -d0), d0) / m[i]
-                ax += a * wall_n[k, 0]
-                ay += a * wall_n[k, 1]
-                az += a * wall_n[k, 2]
+            ax, ay, az = _plane_walls(acc[i, 0] + g[0], acc[i, 1] + g[1], acc[i, 2] + g[2], x[i, 0], x[i, 1],
+                                      x[i, 2], m[i], wall_p, wall_n, nw, d0, k_force)
             acc[i, 0], acc[i, 1], acc[i, 2] = ax, ay, az
             best = max(best, ax * ax + ay * ay + az * az)
         chunk_max[t] = best
@@ -767,16 +774,8 @@ def reduce_rates(buf, win, order, n_real, n_all, rhos, diffuse, acc, drho, exter
                     if diffuse:
                         sdd += buf[t, q, 4]
             if external:
-                ax, ay, az = sx + g[0], sy + g[1], sz + g[2]
-                for k in range(nw):
-                    d = ((xs[q, 0] - wall_p[k, 0]) * wall_n[k, 0] + (xs[q, 1] - wall_p[k, 1]) * wall_n[k, 1]
-                         + (xs[q, 2] - wall_p[k, 2]) * wall_n[k, 2])
-                    if d >= d0:
-                        continue
-                    a = mlj_law(k_force, d0 - max(d, -d0), d0) / ms[q]
-                    ax += a * wall_n[k, 0]
-                    ay += a * wall_n[k, 1]
-                    az += a * wall_n[k, 2]
+                ax, ay, az = _plane_walls(sx + g[0], sy + g[1], sz + g[2], xs[q, 0], xs[q, 1], xs[q, 2], ms[q],
+                                          wall_p, wall_n, nw, d0, k_force)
                 acc[ia, 0], acc[ia, 1], acc[ia, 2] = ax, ay, az
                 best = max(best, ax * ax + ay * ay + az * az)
             else:
@@ -848,18 +847,24 @@ def max_speed(v, n):
     return math.sqrt(best.max())
 
 
+@jit_inline
+def _leapfrog_row(i, x0, v0, r0, vel, acc, drho, dt, x, v, r, planar):
+    """Row i of :func:`leapfrog_update`."""
+    for k in range(3):
+        x[i, k] = x0[i, k] + dt * vel[i, k]
+        v[i, k] = v0[i, k] + dt * acc[i, k]
+    if planar:
+        x[i, 2] = 0.0
+        v[i, 2] = 0.0
+    r[i] = r0[i] + dt * drho[i]
+
+
 @jit_par
 def leapfrog_update(x0, v0, r0, vel, acc, drho, dt, x, v, r, planar):
     """x = x0 + dt vel, v = v0 + dt acc, rho = rho0 + dt drho (the predictor with dt/2 and
     vel = v0, the corrector's phi_{n+1} = phi_n + dt F(phi_h) with vel = v_h)."""
     for i in numba.prange(x0.shape[0]):
-        for k in range(3):
-            x[i, k] = x0[i, k] + dt * vel[i, k]
-            v[i, k] = v0[i, k] + dt * acc[i, k]
-        if planar:
-            x[i, 2] = 0.0
-            v[i, 2] = 0.0
-        r[i] = r0[i] + dt * drho[i]
+        _leapfrog_row(i, x0, v0, r0, vel, acc, drho, dt, x, v, r, planar)
 
 
 @jit_inline
@@ -881,13 +886,7 @@ def corrector_update(x0, v0, r0, vel, acc, drho, dt, x, v, r, planar, n, vmax):
     first = np.full(REDUCE_CHUNKS, -1, dtype=np.int64)
     for t in numba.prange(REDUCE_CHUNKS):
         for i in range(t * total // REDUCE_CHUNKS, (t + 1) * total // REDUCE_CHUNKS):
-            for k in range(3):
-                x[i, k] = x0[i, k] + dt * vel[i, k]
-                v[i, k] = v0[i, k] + dt * acc[i, k]
-            if planar:
-                x[i, 2] = 0.0
-                v[i, 2] = 0.0
-            r[i] = r0[i] + dt * drho[i]
+            _leapfrog_row(i, x0, v0, r0, vel, acc, drho, dt, x, v, r, planar)
             if i < n and first[t] < 0 and _ran_away(x, v, r, i, v2):
                 first[t] = i
     for t in range(REDUCE_CHUNKS):
