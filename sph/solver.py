@@ -49,8 +49,10 @@ SKIN_MARGIN = 1e-6
 #: **[choice]** the cells are 2h (1 + CELL_MARGIN), not 2h: the pair loops take pairs up to
 #: 2h (1 + 5e-10) (their cut-off's 1e-9 tolerance on r^2, for the lattice neighbours at exactly
 #: 2h), and with cells of exactly 2h two such particles can fall two cells apart and be missed
-#: (measured: 2 of 71 862 pairs in the second step of the 5 000-particle dam break, each at the
-#: Gaussian gradient's cut-off value, 8 % of its peak; 0.22 m/s^2 in a particle's acceleration)
+#: (measured on the 5 000-particle dam break: 412 of 73 636 pairs of the initial lattice, whose
+#: neighbours at 3 s = 2h line up with the cell edges, and 2 of 71 862 in its second step; each
+#: at the Gaussian gradient's cut-off value, 8 % of its peak: up to 2 % of the largest
+#: acceleration at t = 0)
 CELL_MARGIN = 1e-8
 
 
