@@ -382,8 +382,13 @@ def wrap_periodic(x, n, lo, hi, periodic):
 
 
 @jit_inline
-def _dynamic(px, py, pz, r, grav, surface, rho0, inv_b):
-    """The density r less its hydrostatic part at (px, py, pz) (see :func:`gather_cells`)."""
+def dynamic_density(px, py, pz, r, grav, surface, rho0, inv_b):
+    """The density r less its hydrostatic part (Fourtakas et al. 2019) at (px, py, pz):
+    ``r - rho_H(x)``, ``rho_H`` the Tait density at the hydrostatic pressure ``rho0 g.(x -
+    surface)`` (``surface``: a point of the free surface at rest; g without its periodic
+    components; ``inv_b`` = 1/B). Density diffusion acts on this part only, so water at rest
+    under gravity does not diffuse (:mod:`sph.pair_terms`); :func:`gather_cells` computes it
+    for every cell-ordered particle."""
     ph = rho0 * (grav[0] * (px - surface[0]) + grav[1] * (py - surface[1]) + grav[2] * (pz - surface[2]))
     return r - tait_density(ph, rho0, inv_b, rho0)
 
@@ -397,11 +402,7 @@ def gather_cells(order, n_all, x, v, rho, m, gx, gv, grho, gp, gm, rho0, B, p, x
 
     - the particles' Tait pressures, written into ``p`` (n_all: the wall ghosts were made
       from the same law, the hook and the hydrostatic split read it);
-    - with ``diffuse``, the dynamic densities ``rts`` (Fourtakas et al. 2019): ``rho -
-      rho_H(x)``, ``rho_H`` the Tait density at the hydrostatic pressure ``rho0 g.(x -
-      surface)`` (``surface``: a point of the free surface at rest; g without its periodic
-      components). Density diffusion acts on this part only, so water at rest under gravity
-      does not diffuse (:mod:`sph.pair_terms`);
+    - with ``diffuse``, the dynamic densities ``rts`` (:func:`dynamic_density`);
     - with ``check``, the largest squared distance (m^2) between a slot's new position and
       the one it held before (the order kept from a step's first evaluation: how far any
       particle or ghost moved since that sort), returned; else 0. ``slots``: one per chunk."""
@@ -439,7 +440,7 @@ def gather_cells(order, n_all, x, v, rho, m, gx, gv, grho, gp, gm, rho0, B, p, x
             mrs[q] = mb / r
             ms[q] = mb
             if diffuse:
-                rts[q] = _dynamic(px, py, pz, r, grav, surface, rho0, inv_b)
+                rts[q] = dynamic_density(px, py, pz, r, grav, surface, rho0, inv_b)
         slots[t] = worst
     return slots.max()
 
@@ -789,7 +790,7 @@ def reduce_rates(buf, win, order, n_real, n_all, rhos, diffuse, acc, drho, exter
 
 def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, lo, size, dim, h, cg, av, table, bounds,
                    buf, acc, drho, rep_d0=0.0, rep_k=0.0, n_fluid=-1, nu4=0.0, dd=0.0, rts=None, external=None):
-    """The pair sums of the module doc over particles in cell order (``gather_sorted``), each
+    """The pair sums of the module doc over particles in cell order (:func:`gather_cells`), each
     pair computed once and added to both particles (half the pair work); results go to the
     real particles (order[q] < n_real) at their original index. Thread t walks the cells
     ``bounds[t]:bounds[t+1]`` and writes only to ``buf[t]`` (N x 4: acceleration, density
@@ -805,7 +806,7 @@ def pair_sums_half(xs, vs, rhos, prs, mrs, ms, order, n_real, n_all, start, nc, 
     viscosity's switch is ``min(u_ab.r_ab, 0)``, and its two divisions are one). The pair
     terms are :mod:`sph.pair_terms`' (``av``: its :func:`~sph.pair_terms.av_factors`; ``nu4``
     and ``dd``: the laminar viscosity's and the density diffusion's factors, 0 when off;
-    ``rts``: the dynamic densities in cell order, :func:`dynamic_density`, read only with
+    ``rts``: the dynamic densities in cell order (:func:`dynamic_density`), read only with
     ``dd``, whose sum takes the buffer's fifth slot).
 
     ``external``: None, or ``(wall_p, wall_n, d0, k, repulsion, g, chunk_max)`` of
