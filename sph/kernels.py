@@ -601,7 +601,7 @@ def _pair_sums_kernel(three_d: bool):
             cap = 1024
             # candidates' indices unsigned: an int64 index makes Numba wrap a negative one
             # around at every access (a sign test and the axis length, spilled to the stack, in
-            # the innermost loops: 13 such instructions in the pass-2 body, 2 left unsigned;
+            # the innermost loops: 13 such instructions in the 100 around pass 2's table lookup, 2 unsigned;
             # 20 % less CPU time for the pair sums measured, results bitwise the same)
             lst = np.empty(cap, dtype=np.uint64)
             for q in range(win[t, 0], win[t, 1]):
