@@ -32,6 +32,7 @@ from .hooks import CellSort, Evaluation, ForceHook
 from .kernel import TABLE_SCALE, VALUE_TABLES, gradient_table, kernel_constants
 from .pair_terms import av_factors, diffusion_factor, viscous_factor
 from .params import FluidState, SPHParams
+from .surface import SurfaceColumns, hydrostatic_split, hydrostatic_support
 from .timestep import p6_step
 
 
@@ -104,6 +105,9 @@ class FluidSolver:
         self.nu = params.nu if params.laminar_viscosity else 0.0
         self.use_diffusion = params.density_diffusion
         self.periodic = np.array(params.periodic, dtype=np.bool_)
+        #: whether rates() copies the particles across the periodic faces itself (the
+        #: distributed solver, sph.parallel, gets these images with its halo instead)
+        self.own_images = bool(self.periodic.any())
         self.box_lo, self.box_hi = params.box_lo, params.box_hi
         #: the box the cell grid is clipped to (sph.cells.domain_box: the scene's box, else the
         #: facing axis-aligned walls, else unbounded), so a far particle cannot inflate every cell
@@ -115,8 +119,16 @@ class FluidSolver:
                               else np.zeros(3))
         self.wall_u = params.wall_velocities
         self.use_shifting = params.particle_shifting
-        #: sph.kernels.hydrostatic_split (pressure_reference = "hydrostatic"; needs gravity)
+        #: sph.surface.hydrostatic_split (pressure_reference = "hydrostatic"; needs gravity)
         self.split = bool(params.pressure_hydrostatic and np.any(params.gravity != 0.0))
+        #: the free surface p_h is measured from (sph.surface); under MPI ``reduce_max`` takes
+        #: its column tops' maximum over the ranks
+        self.surface = None
+        if self.split:
+            self.surface = (SurfaceColumns(self.dim, params.gravity, self.domain, self.h, params.spacing,
+                                           params.periodic) if params.hydrostatic_surface == "columns"
+                            else SurfaceColumns.level(self.dim, params.gravity, params.surface))
+        self.reduce_max = None
         self._p_dyn = np.empty(0)
         self.w_ref = S.reference_value(params.kernel, params.spacing / self.h) if self.use_shifting else 1.0
         self.value_table = VALUE_TABLES[params.kernel]
@@ -126,6 +138,7 @@ class FluidSolver:
         self.use_ghosts = params.wall_ghosts
         self.use_repulsion = params.wall_repulsion
         self.gravity = params.gravity.copy()
+        self.g_norm = float(np.linalg.norm(self.gravity))
         self.wall_p = params.wall_points
         self.wall_n = params.wall_normals
         self.wall_k, self.wall_d0 = params.wall_k, params.wall_d0
@@ -219,7 +232,9 @@ class FluidSolver:
         total = n_all + n_ghost
         threads = numba.get_num_threads()
         if self.split:  # sph.pressure_reference = "hydrostatic": the pair terms on p - p_h
-            K.hydrostatic_split(self.sx, self.srho, total, self.spr, self.gravity, self.params.surface, self.rho0)
+            sf = self.surface
+            sf.update(x, n, self.reduce_max)
+            hydrostatic_split(self.sx, self.srho, total, self.spr, sf.up, self.g_norm, self.rho0, sf.params, sf.tops)
         bounds = K.chunk_bounds(start, total, threads)
         width = 5 if self.use_diffusion else 4  # density diffusion sums in a fifth slot
         if (self._buf is None or self._buf.shape[0] != threads or self._buf.shape[1] < total
@@ -247,10 +262,12 @@ class FluidSolver:
         if self.split:  # ... and grad p_h as a body force; the hook sees p - p_h
             if self._p_dyn.shape[0] < n_all:
                 self._p_dyn = np.empty(n_all)
-            K.hydrostatic_support(x, rho, self.p, n_all, n, self.gravity, self.params.surface, self.rho0, acc,
-                                  self._p_dyn)
+            sf = self.surface
+            hydrostatic_support(x, rho, self.p, n_all, n, sf.up, self.g_norm, self.rho0, sf.params, sf.tops, acc,
+                                self._p_dyn)
             p_hook = self._p_dyn[:n_all]
-        ev = (Evaluation(x, v, rho, p_hook, m, n, n_all, CellSort(order, start, nc, lo, size), self.split)
+        ev = (Evaluation(x, v, rho, p_hook, m, n, n_all, CellSort(order, start, nc, lo, size), self.split,
+                         self.surface)
               if self.hook is not None else None)
         if shift_sums:  # particle shifting's gradients over this evaluation's neighbours
             if self._grads is None or self._grads[1].shape[0] != n:
@@ -279,7 +296,7 @@ class FluidSolver:
         ``kept``: the step's first evaluation's (parents, n_ghost, cells, skin), or None."""
         reach = 2.0 * self.h
         n_ghost = 0
-        if self.periodic.any():  # the images copy the pressures (else the gather computes them)
+        if self.own_images:  # the images copy the pressures (else the gather computes them)
             K.pressures(rho, n_all, self.rho0, self.B, self.p)
         if self.use_ghosts:
             if kept is not None:
@@ -298,7 +315,7 @@ class FluidSolver:
         else:
             parents = None
             self._buffers(n_all, 0)
-        if self.periodic.any():  # images of the particles and wall ghosts, after the wall ghosts
+        if self.own_images:  # images of the particles and wall ghosts, after the wall ghosts
             n_img = K.count_periodic_images(x, n_all, self.gx, n_ghost, self.box_lo, self.box_hi, self.periodic, reach)
             self._buffers(n_all, n_ghost + n_img, keep=n_ghost)
             K.periodic_images(x, v, rho, self.p, m, n_all, self.gx, self.gv, self.grho, self.gp, self.gm, n_ghost,

@@ -115,7 +115,8 @@ class DomainSpec:
         "sphere its own restitution and friction.", None)
     periodic: list[Literal["x", "y", "z"]] = _key(
         "Axes along which the fluid is periodic (docs/model.md section 6): no walls on that axis, the fluid block spans it "
-        "with a whole number of spacings. Fluid-only scenes, one process.", default_factory=list)
+        "with a whole number of spacings. Fluid-only scenes (also under mpirun: the halos cross the periodic faces); "
+        "fixed spheres clear of the faces in one process only.", default_factory=list)
     wall_velocity: dict[Face, SpeedVec] = _key(
         "Velocity (m/s) of domain faces as the fluid sees it, by face (\"x-\", \"x+\", \"y-\", ...), e.g. "
         "`\"y+\" = [1.0, 0.0]`: a wall may only slide along itself; with `sph.wall_slip = \"no_slip\"` it shears "
@@ -266,9 +267,10 @@ class SPHSpec:
         "Smoothing kernel: the paper's Gaussian (shifted by exp(-4), renormalised) or Wendland C2.", "gaussian")
     pressure_reference: Literal["absolute", "hydrostatic"] = _key(
         "\"absolute\" (the paper's): the pair terms act on p; \"hydrostatic\": on p minus the hydrostatic pressure "
-        "of the water at rest, whose exact gradient is a body force, so that the water does not stiffen with depth "
-        "and a grain settles through it (docs/settling_diagnosis.md); for water that stays near its rest level "
-        "(tanks, settling, beds), not dam breaks or splashes.", "absolute")
+        "under the current free surface (found per column of the domain, sph/surface.py), whose exact gradient is a "
+        "body force, so that the water does not stiffen with depth and a grain settles through it "
+        "(docs/settling_diagnosis.md); for water that starts level and at rest (tanks, settling, beds, waves), not "
+        "dam breaks, overhangs or splashes.", "absolute")
 
 
 @dataclass(config=_CONFIG)
