@@ -263,7 +263,7 @@ class DistributedFluid(FluidSolver):
         self.exchange = EXCHANGE
         self.halo_counts = []  # halo particles received per evaluation (for the benchmark)
         self._local = None  # (x, v, rho, m) buffers: own particles, then the halo
-        self._plan = None  # (key, sends, receives, partners): see _neighbours
+        self._plan = None  # (key, sends, receives, partners): see _neighbour_ranks
         self._idx_scratch = None  # select_near's index buffer
         self._cut = 0  # bumped whenever the boxes are cut (again)
         self.comm_seconds = {"halo": 0.0, "migrate": 0.0, "reduce": 0.0}
@@ -288,7 +288,7 @@ class DistributedFluid(FluidSolver):
         mine = owners(X, self.boxes) == self.rank
         self._keep(X[mine], V[mine], R[mine], M[mine], I[mine])
 
-    def _neighbours(self, width: float):
+    def _neighbour_ranks(self, width: float):
         """The neighbour-rank lists of the current boxes for a halo of ``width`` (m), kept
         until the boxes are cut again or the width changes: (sends: this rank's (s, k)
         pairs, see :func:`neighbour_plan`; receives: the ranks that send to this one,
@@ -367,7 +367,7 @@ class DistributedFluid(FluidSolver):
         if everywhere:
             peers = [r for r in range(self.size) if r != self.rank]
         else:
-            peers = self._neighbours(self._width())[2]
+            peers = self._neighbour_ranks(self._width())[2]
             stray = np.setdiff1d(np.unique(dest), peers)
             if len(stray):  # cannot happen below Mach 3 (RUNAWAY_MACH) with beta_s <= 0.5
                 raise FloatingPointError(f"fluid particles of rank {self.rank} moved further than the halo width "
@@ -408,7 +408,7 @@ class DistributedFluid(FluidSolver):
         or, across a periodic face, of its shifted copy (shifted by the period)."""
         t0 = time.perf_counter()
         width = self._width()
-        sends, receives, _ = self._neighbours(width)
+        sends, receives, _ = self._neighbour_ranks(width)
         if self._idx_scratch is None or self._idx_scratch.shape[0] < self.n:
             self._idx_scratch = np.empty(int(self.n * 1.25) + 16, dtype=np.int64)
         idx = self._idx_scratch
@@ -509,7 +509,7 @@ class DistributedFluid(FluidSolver):
         X = np.concatenate([p[0] for p in sample])
         W = np.concatenate([np.full(len(p[0]), p[1]) for p in sample])
         self.boxes = rcb_boxes(X, self.size, self.dim, W)
-        self._cut += 1  # the neighbour lists follow the new boxes (_neighbours)
+        self._cut += 1  # the neighbour lists follow the new boxes (_neighbour_ranks)
         self._migrate(everywhere=True)
 
     def check_finite(self) -> None:
