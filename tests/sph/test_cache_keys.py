@@ -39,13 +39,20 @@ def test_every_module_compiled_into_another_keys_the_cache():
                 if isinstance(value, (CPUDispatcher, int, float)) and not isinstance(value, bool):
                     shared.add(src.__name__ if not isinstance(value, CPUDispatcher) else value.__module__)
     assert shared, "the scan found no shared kernels: it is not looking"
+    import coupler._numba
     files = {Path(importlib.import_module(m).__file__).name for m in shared if m.startswith("sph.")}
-    assert all(m.startswith("sph.") for m in shared), shared  # the digest covers sph/ only
+    mine = {Path(importlib.import_module(m).__file__).name for m in shared if m.startswith("coupler.")}
     assert files <= set(sph._numba.SHARED_KERNEL_SOURCES), files - set(sph._numba.SHARED_KERNEL_SOURCES)
+    assert mine <= set(coupler._numba.SHARED_KERNEL_SOURCES), mine - set(coupler._numba.SHARED_KERNEL_SOURCES)
     assert {"pair_terms.py", "eos.py", "cells.py"} <= files
 
 
 def test_cache_directory_follows_the_shared_sources():
+    """sph's kernels are keyed by sph's shared sources; once the coupler is imported, the
+    coupler's kernels by those and the coupler's own."""
     import numba
-    assert numba.config.CACHE_DIR == sph._numba._kernel_cache_dir()
+    import coupler._numba
+    assert numba.config.CACHE_DIR == coupler._numba._coupler_cache_dir()
+    assert numba.config.CACHE_DIR != sph._numba._kernel_cache_dir()
     assert Path(numba.config.CACHE_DIR).name.startswith("kernels-")
+    assert Path(sph._numba._kernel_cache_dir()).name.startswith("kernels-")
